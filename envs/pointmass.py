@@ -1,0 +1,134 @@
+"""A point mass that must reach a goal on a plane: the cheap MJX env for tests and the CPU Quickstart.
+
+It has OGBench's singletask semantics (sparse reward success − 1, 'pre' success timing, termination on
+success, fixed goal per task, observation = raw qpos ‖ qvel) and compiles in seconds on CPU because it has no
+contacts. Its scripted "noisy" collector plays the role of OGBench's play/navigate data: a P-controller
+visiting random waypoints with Gaussian action noise, so the data covers the plane but is never optimal.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+from mujoco import mjx
+
+from envs.base import Env, State, physics_steps
+
+_XML = """
+<mujoco model="pointmass">
+  <option timestep="0.01" integrator="Euler"/>
+  <worldbody>
+    <geom name="floor" type="plane" size="2 2 0.1" contype="0" conaffinity="0"/>
+    <body name="mass" pos="0 0 0.05">
+      <joint name="x" type="slide" axis="1 0 0" range="-1.2 1.2" limited="true" damping="2"/>
+      <joint name="y" type="slide" axis="0 1 0" range="-1.2 1.2" limited="true" damping="2"/>
+      <geom name="mass" type="sphere" size="0.05" mass="0.5" contype="0" conaffinity="0"/>
+    </body>
+  </worldbody>
+  <actuator>
+    <motor joint="x" gear="4" ctrlrange="-1 1" ctrllimited="true"/>
+    <motor joint="y" gear="4" ctrlrange="-1 1" ctrllimited="true"/>
+  </actuator>
+</mujoco>
+"""
+
+# Task i: start region centre and goal (xy). Distances 1.1-1.7, so a random policy rarely succeeds.
+TASKS = {
+    1: ((-0.6, -0.6), (0.6, 0.6)),
+    2: ((0.6, -0.6), (-0.6, 0.6)),
+    3: ((-0.8, 0.0), (0.8, 0.0)),
+    4: ((0.0, -0.8), (0.0, 0.8)),
+    5: ((0.7, 0.7), (-0.5, -0.7)),
+}
+GOAL_TOLERANCE = 0.1
+RESET_NOISE = 0.1  # start position uniform in ± this box around the task's start centre
+ARENA = 1.0  # waypoints of the collector lie in [-ARENA, ARENA]^2
+
+
+class PointMassEnv(Env):
+    episode_length = 100
+    num_substeps = 5
+
+    def __init__(self, task_id: int = 1):
+        if task_id not in TASKS:
+            raise ValueError(f"pointmass has tasks {sorted(TASKS)}, not {task_id}.")
+        self.task_id = task_id
+        self.mj_model = mujoco.MjModel.from_xml_string(_XML)
+        self.mjx_model = mjx.put_model(self.mj_model)
+        start, goal = TASKS[task_id]
+        self._start = jnp.asarray(start, jnp.float32)
+        self.goal = jnp.asarray(goal, jnp.float32)
+
+    @property
+    def observation_size(self) -> int:
+        return 4
+
+    @property
+    def action_size(self) -> int:
+        return 2
+
+    def reward_and_success(self, qpos: jax.Array) -> tuple[jax.Array, jax.Array]:
+        success = (jnp.linalg.norm(qpos[..., :2] - self.goal, axis=-1) <= GOAL_TOLERANCE).astype(jnp.float32)
+        return success - 1.0, success
+
+    def _observe(self, data: mjx.Data) -> jax.Array:
+        return jnp.concatenate([data.qpos, data.qvel]).astype(jnp.float32)
+
+    def reset_to(self, rng: jax.Array, qpos: jax.Array, qvel: jax.Array) -> State:
+        data = mjx.make_data(self.mjx_model).replace(qpos=jnp.asarray(qpos, jnp.float32),
+                                                     qvel=jnp.asarray(qvel, jnp.float32))
+        data = mjx.forward(self.mjx_model, data)
+        reward, success = self.reward_and_success(data.qpos)
+        return State(data=data, obs=self._observe(data), reward=jnp.zeros(()), done=jnp.zeros(()),
+                     metrics={"success": success}, info={"rng": rng})
+
+    def reset(self, rng: jax.Array) -> State:
+        rng, pos_rng = jax.random.split(rng)
+        qpos = self._start + jax.random.uniform(pos_rng, (2,), minval=-RESET_NOISE, maxval=RESET_NOISE)
+        return self.reset_to(rng, qpos, jnp.zeros(2))
+
+    def step(self, state: State, action: jax.Array) -> State:
+        reward, success = self.reward_and_success(state.data.qpos)  # 'pre' timing, as OGBench
+        data = state.data.replace(ctrl=jnp.clip(action, -1.0, 1.0))
+        data = physics_steps(self.mjx_model, data, self.num_substeps)
+        return state.replace(data=data, obs=self._observe(data), reward=reward, done=success,
+                             metrics={"success": success})
+
+
+def collect_dataset(env: PointMassEnv, rng: jax.Array, num_episodes: int, steps_per_episode: int,
+                    action_noise: float = 0.3, waypoint_steps: int = 40) -> dict[str, np.ndarray]:
+    """OGBench-format arrays of `num_episodes` × `steps_per_episode` noisy waypoint-following steps.
+
+    Episodes start from the task's reset distribution and never terminate early (as OGBench's play data);
+    a new uniformly random waypoint is drawn every `waypoint_steps` steps or when the current one is reached.
+    """
+
+    def episode(rng):
+        rng, reset_rng, wp_rng = jax.random.split(rng, 3)
+        state = env.reset(reset_rng)
+        waypoint = jax.random.uniform(wp_rng, (2,), minval=-ARENA, maxval=ARENA)
+
+        def body(carry, t):
+            state, waypoint, rng = carry
+            rng, noise_rng, wp_rng = jax.random.split(rng, 3)
+            pos, vel = state.data.qpos, state.data.qvel
+            action = jnp.clip(3.0 * (waypoint - pos) - 0.6 * vel, -1.0, 1.0)
+            action = jnp.clip(action + action_noise * jax.random.normal(noise_rng, (2,)), -1.0, 1.0)
+            new_waypoint = (jnp.linalg.norm(waypoint - pos) < GOAL_TOLERANCE) | (t % waypoint_steps == 0)
+            waypoint = jnp.where(new_waypoint, jax.random.uniform(wp_rng, (2,), minval=-ARENA, maxval=ARENA),
+                                 waypoint)
+            out = (state.obs, action, state.data.qpos, state.data.qvel)
+            return (env.step(state, action), waypoint, rng), out
+
+        _, (obs, actions, qpos, qvel) = jax.lax.scan(body, (state, waypoint, rng), jnp.arange(1, steps_per_episode + 1))
+        return obs, actions, qpos, qvel
+
+    obs, actions, qpos, qvel = jax.jit(jax.vmap(episode))(jax.random.split(rng, num_episodes))
+    terminals = np.zeros((num_episodes, steps_per_episode), dtype=bool)
+    terminals[:, -1] = True
+    flat = lambda x: np.asarray(x).reshape(num_episodes * steps_per_episode, *x.shape[2:])
+    return {"observations": flat(obs).astype(np.float32), "actions": flat(actions).astype(np.float32),
+            "terminals": terminals.reshape(-1), "qpos": flat(qpos).astype(np.float32),
+            "qvel": flat(qvel).astype(np.float32)}

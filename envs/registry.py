@@ -1,0 +1,92 @@
+"""`make(name)`: OGBench-style env names (and short names) to MJX envs.
+
+Accepted spellings, e.g. for cube-single task 3:
+`cube-single-play-singletask-task3-v0` (OGBench's dataset-qualified name), `cube-single-singletask-task3-v0`
+(its gymnasium id), `cube-single-task3`, and `cube-single` (task 1).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import importlib
+import re
+
+from envs.base import Env
+
+
+@dataclasses.dataclass(frozen=True)
+class EnvSpec:
+    family: str
+    dataset_type: str  # the OGBench dataset word ("play", "navigate", ...)
+    factory: str  # "module:callable", called as callable(task_id, **kwargs)
+    collector: str  # "module:callable", called as callable(env, rng, num_episodes, steps_per_episode) -> arrays
+    num_tasks: int = 5
+
+    def env_name(self, task_id: int) -> str:
+        return f"{self.family}-{self.dataset_type}-singletask-task{task_id}-v0"
+
+    @property
+    def dataset_name(self) -> str:
+        return f"{self.family}-{self.dataset_type}-v0"
+
+
+SPECS = {
+    spec.family: spec
+    for spec in (
+        EnvSpec("pointmass", "noisy", "envs.pointmass:PointMassEnv", "envs.pointmass:collect_dataset"),
+        EnvSpec("cube-single", "play", "envs.manipspace.cube_env:make_cube_single",
+                "envs.manipspace.oracle:collect_dataset"),
+        EnvSpec("cube-double", "play", "envs.manipspace.cube_env:make_cube_double",
+                "envs.manipspace.oracle:collect_dataset"),
+        EnvSpec("antsoccer-arena", "navigate", "envs.locomotion.antsoccer:make_antsoccer_arena",
+                "envs.locomotion.navigate:collect_dataset"),
+    )
+}
+
+_NAME = re.compile(
+    r"^(?P<family>[a-z]+(?:-[a-z]+)*?)(?:-(?P<dataset>[a-z]+))?"
+    r"(?:-singletask)?(?:-task(?P<task>\d+))?(?:-v0)?$"
+)
+
+
+def parse(name: str) -> tuple[EnvSpec, int]:
+    """Resolve an env name to its spec and task id; unknown names list the valid ones."""
+    match = _NAME.match(name.strip())
+    if match:
+        family, dataset = match["family"], match["dataset"]
+        if family not in SPECS and dataset is not None and f"{family}-{dataset}" in SPECS:
+            family, dataset = f"{family}-{dataset}", None
+        spec = SPECS.get(family)
+        if spec is not None and dataset in (None, spec.dataset_type):
+            task_id = int(match["task"] or 1)
+            if not 1 <= task_id <= spec.num_tasks:
+                raise ValueError(f"{name!r}: task {task_id} does not exist; {family} has tasks 1-{spec.num_tasks}.")
+            return spec, task_id
+    raise ValueError(f"Unknown env {name!r}. Valid names: {', '.join(valid_names())} "
+                     "(or a family name alone for task 1, or '<family>-task<N>').")
+
+
+def valid_names() -> list[str]:
+    return [spec.env_name(t) for spec in SPECS.values() for t in range(1, spec.num_tasks + 1)]
+
+
+def canonical_name(name: str) -> str:
+    spec, task_id = parse(name)
+    return spec.env_name(task_id)
+
+
+def _load(path: str):
+    module_name, attr = path.split(":")
+    return getattr(importlib.import_module(module_name), attr)
+
+
+def make(name: str, **kwargs) -> Env:
+    """Build the MJX env called `name`; kwargs go to its factory (e.g. solver settings)."""
+    spec, task_id = parse(name)
+    return _load(spec.factory)(task_id, **kwargs)
+
+
+def collector(name: str):
+    """The scripted data collector of the env family `name` belongs to (writes OGBench-format arrays)."""
+    spec, _ = parse(name)
+    return _load(spec.collector)
