@@ -127,10 +127,17 @@ def _split_keys(rng: jax.Array) -> tuple[jax.Array, jax.Array]:
     return keys[:, 0].reshape(rng.shape), keys[:, 1].reshape(rng.shape)
 
 
-def wrap_for_training(env: Env, episode_length: int | None = None) -> Wrapper:
-    """Batched env with time limit and fresh auto-reset: brax's VmapWrapper and EpisodeWrapper, our reset."""
+def wrap_for_training(env: Env, episode_length: int | None = None, action_repeat: int = 1,
+                      randomization_fn=None) -> Wrapper:
+    """Batched env with time limit and fresh auto-reset: brax's VmapWrapper and EpisodeWrapper, our reset.
+
+    The signature is brax's `wrap_env_fn`, so brax's own trainers take it:
+    `ppo.train(environment=env, wrap_env_fn=wrap_for_training, ...)`.
+    """
+    if randomization_fn is not None:
+        raise NotImplementedError("Domain randomisation is not supported: OGBench tasks have fixed dynamics.")
     env = brax_wrappers.training.VmapWrapper(env)
-    env = brax_wrappers.training.EpisodeWrapper(env, episode_length or env.unwrapped.episode_length, 1)
+    env = brax_wrappers.training.EpisodeWrapper(env, episode_length or env.unwrapped.episode_length, action_repeat)
     return AutoResetWrapper(env)
 
 
