@@ -21,6 +21,8 @@ class EnvSpec:
     factory: str  # "module:callable", called as callable(task_id, **kwargs)
     collector: str  # "module:callable", called as callable(env, rng, num_episodes, steps_per_episode) -> arrays
     num_tasks: int = 5
+    dataset_episodes: int = 1000  # OGBench's dataset size: 1000 episodes of 1001 steps
+    dataset_steps: int = 1001
 
     def env_name(self, task_id: int) -> str:
         return f"{self.family}-{self.dataset_type}-singletask-task{task_id}-v0"
@@ -33,7 +35,8 @@ class EnvSpec:
 SPECS = {
     spec.family: spec
     for spec in (
-        EnvSpec("pointmass", "noisy", "envs.pointmass:PointMassEnv", "envs.pointmass:collect_dataset"),
+        EnvSpec("pointmass", "noisy", "envs.pointmass:PointMassEnv", "envs.pointmass:collect_dataset",
+                dataset_episodes=200, dataset_steps=201),
         EnvSpec("cube-single", "play", "envs.manipspace.cube_env:make_cube_single",
                 "envs.manipspace.oracle:collect_dataset"),
         EnvSpec("cube-double", "play", "envs.manipspace.cube_env:make_cube_double",

@@ -1,0 +1,17 @@
+"""CPU-scale preset (`--preset test`): tiny networks, small batches, short phases, for tests and the Quickstart.
+
+Run settings here replace only the values a user left at their defaults."""
+
+AGENT_OVERRIDES = {
+    "*": dict(hidden_dims=(64, 64), batch_size=64),
+}
+
+RUN_OVERRIDES = dict(
+    offline_steps=3_000,
+    online_steps=1_000,
+    log_interval=500,
+    eval_interval=1_000,
+    save_interval=1_000,
+    eval_episodes=16,
+    num_envs=4,
+)

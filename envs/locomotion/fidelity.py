@@ -1,0 +1,117 @@
+"""Agreement of the MJX antsoccer port with OGBench's CPU env on matched states and actions.
+
+Each function takes our env and an `ogbench` CPU env of the same task and returns plain numbers, so the tests
+assert on them and `benchmarks/antsoccer_fidelity.py` records them. The CPU env is driven through its
+unwrapped gymnasium env: `set_state` places it on a given (qpos, qvel), `step` applies OGBench's own reward,
+success and termination.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from envs.locomotion.antsoccer import AntSoccerEnv
+
+
+def make_cpu_env(task_id: int) -> Any:
+    """OGBench's CPU env for the task (no dataset download), reset once so its goal is set."""
+    import ogbench
+
+    env = ogbench.make_env_and_datasets(f"antsoccer-arena-navigate-singletask-task{task_id}-v0", env_only=True)
+    env.reset(seed=0)
+    return env.unwrapped
+
+
+def cpu_resets(cpu_env: Any, num_resets: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """(qpos, qvel) of `num_resets` OGBench resets; ogbench draws its xy noise from numpy's global rng."""
+    np.random.seed(seed)
+    states = []
+    for k in range(num_resets):
+        cpu_env.reset(seed=seed + k)
+        states.append((cpu_env.data.qpos.copy(), cpu_env.data.qvel.copy()))
+    qpos, qvel = zip(*states)
+    return np.stack(qpos), np.stack(qvel)
+
+
+def cpu_rollout(cpu_env: Any, qpos: np.ndarray, qvel: np.ndarray, actions: np.ndarray) -> dict[str, np.ndarray]:
+    """Step the CPU env from (qpos, qvel) through `actions`; per step obs, reward, terminated."""
+    cpu_env.set_state(qpos, qvel)
+    obs, rewards, terminated = [], [], []
+    for action in actions:
+        ob, reward, term, _, _ = cpu_env.step(action)
+        obs.append(ob)
+        rewards.append(reward)
+        terminated.append(term)
+    return {"obs": np.stack(obs), "reward": np.asarray(rewards, np.float32),
+            "terminated": np.asarray(terminated, bool)}
+
+
+def make_mjx_rollout(env: AntSoccerEnv):
+    """Jitted (qpos, qvel, actions[T, 8]) -> per-step obs, reward, done of our env: compiles once per env."""
+
+    @jax.jit
+    def rollout(qpos, qvel, actions):
+        state = env.reset_to(jax.random.PRNGKey(0), qpos, qvel)
+
+        def body(state, action):
+            state = env.step(state, action)
+            return state, (state.obs, state.reward, state.done)
+
+        _, (obs, reward, done) = jax.lax.scan(body, state, actions)
+        return {"obs": obs, "reward": reward, "terminated": done.astype(bool)}
+
+    return lambda qpos, qvel, actions: jax.tree.map(np.asarray, rollout(jnp.asarray(qpos, jnp.float32),
+                                                                        jnp.asarray(qvel, jnp.float32),
+                                                                        jnp.asarray(actions, jnp.float32)))
+
+
+def trajectory_drift(env: AntSoccerEnv, cpu_env: Any, rollout, num_states: int, num_steps: int,
+                     seed: int) -> dict[str, Any]:
+    """Max |MJX − CPU| of qpos and qvel after each of `num_steps` uniform random actions, over start states.
+
+    Start states are OGBench resets; the same action sequence drives both envs. Chaotic contact dynamics make
+    the gap grow with the horizon, so this is a short-horizon measure.
+    """
+    rng = np.random.default_rng(seed)
+    qpos0, qvel0 = cpu_resets(cpu_env, num_states, seed)
+    nq = env.mj_model.nq
+    qpos_gap, qvel_gap, agree = [], [], []
+    for qpos, qvel in zip(qpos0, qvel0):
+        actions = rng.uniform(-1.0, 1.0, (num_steps, env.action_size))
+        cpu = cpu_rollout(cpu_env, qpos, qvel, actions)
+        ours = rollout(qpos, qvel, actions)
+        gap = np.abs(ours["obs"] - cpu["obs"])
+        qpos_gap.append(gap[:, :nq].max(axis=1))
+        qvel_gap.append(gap[:, nq:].max(axis=1))
+        agree.append(np.array_equal(ours["reward"], cpu["reward"])
+                     and np.array_equal(ours["terminated"], cpu["terminated"]))
+    return {"qpos_max_abs": np.max(qpos_gap, axis=0).tolist(), "qvel_max_abs": np.max(qvel_gap, axis=0).tolist(),
+            "qpos_median_abs": np.median(qpos_gap, axis=0).tolist(),
+            "reward_and_termination_agree": bool(all(agree)), "num_states": num_states, "num_steps": num_steps}
+
+
+def observation_gap(env: AntSoccerEnv, cpu_env: Any, num_states: int, seed: int) -> float:
+    """Max |obs_MJX − obs_CPU| with both envs placed on the same OGBench reset states."""
+    qpos, qvel = cpu_resets(cpu_env, num_states, seed)
+    ours = np.asarray(jax.jit(jax.vmap(lambda q, v: env.reset_to(jax.random.PRNGKey(0), q, v).obs))(
+        jnp.asarray(qpos, jnp.float32), jnp.asarray(qvel, jnp.float32)))
+    cpu_obs = np.concatenate([qpos, qvel], axis=1)
+    return float(np.abs(ours - cpu_obs).max())
+
+
+def reset_statistics(env: AntSoccerEnv, cpu_env: Any, num_resets: int, seed: int) -> dict[str, Any]:
+    """Mean and std per qpos/qvel coordinate of MJX and CPU resets, and their largest differences."""
+    cpu_qpos, cpu_qvel = cpu_resets(cpu_env, num_resets, seed)
+    states = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.PRNGKey(seed), num_resets))
+    ours = np.concatenate([np.asarray(states.data.qpos), np.asarray(states.data.qvel)], axis=1)
+    cpu = np.concatenate([cpu_qpos, cpu_qvel], axis=1)
+    return {"mjx_mean": ours.mean(0).tolist(), "cpu_mean": cpu.mean(0).tolist(),
+            "mjx_std": ours.std(0).tolist(), "cpu_std": cpu.std(0).tolist(),
+            "max_mean_gap": float(np.abs(ours.mean(0) - cpu.mean(0)).max()),
+            "max_std_gap": float(np.abs(ours.std(0) - cpu.std(0)).max()),
+            "mjx_min": ours.min(0).tolist(), "mjx_max": ours.max(0).tolist(),
+            "cpu_min": cpu.min(0).tolist(), "cpu_max": cpu.max(0).tolist(), "num_resets": num_resets}

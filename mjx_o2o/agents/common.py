@@ -1,0 +1,78 @@
+"""What every agent shares: its state pytree, one optimiser step over all its networks, ensemble reductions.
+
+The agent protocol (one module per algorithm):
+    init(rng, obs_size, action_size, config) -> AgentState
+    update(agent_state, batch, rng) -> (agent_state, metrics)
+    act(agent_state, obs, rng, deterministic) -> actions in [-1, 1]
+Each module also defines its frozen `Config` dataclass (values come from configs/<agent>.py) and lists in
+`Config.sweepable` the float hyper-parameters that live in `AgentState.hparams` as arrays, so one jitted program
+can `vmap` over them (a hyper-parameter sweep) as it does over seeds.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any, Callable
+
+import jax
+import jax.numpy as jnp
+import optax
+from flax import struct
+
+
+@struct.dataclass
+class AgentState:
+    params: dict[str, Any]
+    target_params: dict[str, Any]
+    opt_state: Any
+    hparams: dict[str, jax.Array]
+    step: jax.Array
+    config: Any = struct.field(pytree_node=False)
+    action_size: int = struct.field(pytree_node=False, default=0)
+
+
+def make_optimizer(learning_rate: float) -> optax.GradientTransformation:
+    return optax.adam(learning_rate)
+
+
+def create_state(config, params: dict, target_keys: tuple[str, ...], action_size: int) -> AgentState:
+    """Fresh state: targets copy `params[k]` for k in target_keys; sweepable floats become arrays."""
+    hparams = {name: jnp.asarray(getattr(config, name), jnp.float32) for name in config.sweepable}
+    return AgentState(
+        params=params,
+        target_params={k: jax.tree.map(jnp.copy, params[k]) for k in target_keys},
+        opt_state=make_optimizer(config.lr).init(params),
+        hparams=hparams,
+        step=jnp.zeros((), jnp.int32),
+        config=config,
+        action_size=action_size,
+    )
+
+
+def gradient_step(state: AgentState, loss_fn: Callable[[dict], tuple[jax.Array, dict]]) -> tuple[AgentState, dict]:
+    """One Adam step on the sum of all the agent's losses (their gradients touch disjoint networks)."""
+    (loss, metrics), grads = jax.value_and_grad(loss_fn, has_aux=True)(state.params)
+    updates, opt_state = make_optimizer(state.config.lr).update(grads, state.opt_state, state.params)
+    params = optax.apply_updates(state.params, updates)
+    metrics = {**metrics, "total_loss": loss, "grad_norm": optax.global_norm(grads)}
+    return state.replace(params=params, opt_state=opt_state, step=state.step + 1), metrics
+
+
+def aggregate(qs: jax.Array, how: str) -> jax.Array:
+    """Reduce critic-ensemble outputs (axis 0): 'mean' (FQL, SAC+BC targets) or 'min' (IQL, QSM)."""
+    if how == "mean":
+        return qs.mean(axis=0)
+    if how == "min":
+        return qs.min(axis=0)
+    raise ValueError(f"q_agg must be 'mean' or 'min', not {how!r}.")
+
+
+def config_from_dict(config_cls, values: dict):
+    """Build an agent Config from a dict, naming unknown or missing keys."""
+    names = {f.name for f in dataclasses.fields(config_cls)}
+    unknown = sorted(set(values) - names)
+    missing = sorted(names - set(values) - {f.name for f in dataclasses.fields(config_cls)
+                                             if f.default is not dataclasses.MISSING})
+    if unknown or missing:
+        raise ValueError(f"{config_cls.__module__}.Config: unknown keys {unknown}, missing keys {missing}.")
+    return config_cls(**{k: tuple(v) if isinstance(v, list) else v for k, v in values.items()})

@@ -1,0 +1,108 @@
+"""Networks shared by every agent: MLP, critic ensembles, vector fields, tanh-Gaussian policies, flow sampling."""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import flax.linen as nn
+import jax
+import jax.numpy as jnp
+
+LOG_STD_MIN, LOG_STD_MAX = -5.0, 2.0
+
+
+class MLP(nn.Module):
+    """Dense → LayerNorm → activation per hidden layer (the seed's §2 placement), linear output layer."""
+
+    hidden_dims: Sequence[int]
+    output_dim: int
+    layer_norm: bool = True
+    activation: str = "gelu"
+
+    @nn.compact
+    def __call__(self, x: jax.Array) -> jax.Array:
+        act = getattr(nn, self.activation)
+        for width in self.hidden_dims:
+            x = nn.Dense(width, kernel_init=nn.initializers.variance_scaling(1.0, "fan_avg", "uniform"))(x)
+            if self.layer_norm:
+                x = nn.LayerNorm()(x)
+            x = act(x)
+        return nn.Dense(self.output_dim, kernel_init=nn.initializers.variance_scaling(1.0, "fan_avg", "uniform"))(x)
+
+
+class Ensemble(nn.Module):
+    """`num` independent copies of an MLP mapping concat(inputs) to a scalar; outputs stacked on axis 0."""
+
+    hidden_dims: Sequence[int]
+    num: int = 2
+    layer_norm: bool = True
+
+    @nn.compact
+    def __call__(self, *inputs: jax.Array) -> jax.Array:
+        ensemble = nn.vmap(MLP, variable_axes={"params": 0}, split_rngs={"params": True},
+                           in_axes=None, out_axes=0, axis_size=self.num)
+        x = jnp.concatenate(inputs, axis=-1)
+        return ensemble(self.hidden_dims, 1, self.layer_norm)(x)[..., 0]
+
+
+class VectorField(nn.Module):
+    """v(s, x, t) (or a one-step map π(s, z) when t is None): the flow and one-step policies of FQL-style agents."""
+
+    hidden_dims: Sequence[int]
+    action_dim: int
+    layer_norm: bool = True
+
+    @nn.compact
+    def __call__(self, obs: jax.Array, x: jax.Array, t: jax.Array | None = None) -> jax.Array:
+        inputs = [obs, x] if t is None else [obs, x, jnp.broadcast_to(t, x.shape[:-1] + (1,))]
+        return MLP(self.hidden_dims, self.action_dim, self.layer_norm)(jnp.concatenate(inputs, axis=-1))
+
+
+class TanhGaussian(nn.Module):
+    """Returns (mean, log_std) of a diagonal Gaussian whose samples are squashed by tanh."""
+
+    hidden_dims: Sequence[int]
+    action_dim: int
+    layer_norm: bool = True
+
+    @nn.compact
+    def __call__(self, obs: jax.Array) -> tuple[jax.Array, jax.Array]:
+        out = MLP(self.hidden_dims, 2 * self.action_dim, self.layer_norm)(obs)
+        mean, log_std = jnp.split(out, 2, axis=-1)
+        return mean, jnp.clip(log_std, LOG_STD_MIN, LOG_STD_MAX)
+
+
+def tanh_gaussian_sample(mean: jax.Array, log_std: jax.Array, rng: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """Reparameterised tanh-Gaussian sample and its log-density (with the tanh change of variables)."""
+    noise = jax.random.normal(rng, mean.shape)
+    pre_tanh = mean + jnp.exp(log_std) * noise
+    action = jnp.tanh(pre_tanh)
+    gaussian_log_prob = -0.5 * (noise**2 + 2 * log_std + jnp.log(2 * jnp.pi))
+    # log(1 - tanh(x)^2) written stably as 2 (log 2 - x - softplus(-2x)).
+    log_det = 2.0 * (jnp.log(2.0) - pre_tanh - jax.nn.softplus(-2.0 * pre_tanh))
+    return action, jnp.sum(gaussian_log_prob - log_det, axis=-1)
+
+
+def euler_flow(vector_field, obs: jax.Array, noise: jax.Array, num_steps: int) -> jax.Array:
+    """Integrate dx/dt = v(s, x, t) from x(0) = noise to t = 1 with `num_steps` Euler steps; clip to [-1, 1]."""
+
+    def step(x, i):
+        t = jnp.full(x.shape[:-1] + (1,), i / num_steps)
+        return x + vector_field(obs, x, t) / num_steps, None
+
+    actions, _ = jax.lax.scan(step, noise, jnp.arange(num_steps))
+    return jnp.clip(actions, -1.0, 1.0)
+
+
+def flow_matching_loss(vector_field, obs: jax.Array, actions: jax.Array, rng: jax.Array) -> jax.Array:
+    """Rectified-flow BC loss (seed eq. 5-6): ‖v(s, (1-t)z + t a, t) − (a − z)‖² / |A|, averaged."""
+    noise_rng, time_rng = jax.random.split(rng)
+    noise = jax.random.normal(noise_rng, actions.shape)
+    t = jax.random.uniform(time_rng, actions.shape[:-1] + (1,))
+    x_t = (1.0 - t) * noise + t * actions
+    return jnp.mean((vector_field(obs, x_t, t) - (actions - noise)) ** 2)
+
+
+def polyak(target, online, tau: float):
+    """Soft target update θ̄ ← (1 − τ) θ̄ + τ θ."""
+    return jax.tree.map(lambda t, o: (1.0 - tau) * t + tau * o, target, online)

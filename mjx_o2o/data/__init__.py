@@ -1,0 +1,1 @@
+"""OGBench-format datasets (load, relabel, generate) and the device-resident replay buffer."""

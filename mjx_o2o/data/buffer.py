@@ -1,0 +1,63 @@
+"""Device-resident circular replay buffer as pure functions over a pytree, so it lives inside jitted scans."""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from flax import struct
+
+TRANSITION_KEYS = ("observations", "actions", "rewards", "next_observations", "masks", "terminals")
+
+
+@struct.dataclass
+class ReplayBuffer:
+    data: dict[str, jax.Array]  # each [capacity, ...]
+    size: jax.Array  # number of valid rows
+    insert_index: jax.Array  # next row to write (wraps around)
+
+    @property
+    def capacity(self) -> int:
+        return next(iter(self.data.values())).shape[0]
+
+
+def empty(obs_size: int, action_size: int, capacity: int) -> ReplayBuffer:
+    shapes = {"observations": (obs_size,), "actions": (action_size,), "rewards": (), "next_observations": (obs_size,),
+              "masks": (), "terminals": ()}
+    data = {k: jnp.zeros((capacity, *shape), jnp.float32) for k, shape in shapes.items()}
+    return ReplayBuffer(data=data, size=jnp.zeros((), jnp.int32), insert_index=jnp.zeros((), jnp.int32))
+
+
+def from_arrays(arrays: dict[str, np.ndarray], capacity: int | None = None) -> ReplayBuffer:
+    """A buffer holding `arrays` (transition keys only) in its first rows, with room for `capacity` in all."""
+    count = len(arrays["observations"])
+    capacity = capacity or count
+    if count > capacity:
+        raise ValueError(f"{count} transitions do not fit a buffer of capacity {capacity}; raise "
+                         "--replay-buffer-capacity.")
+    buffer = empty(arrays["observations"].shape[-1], arrays["actions"].shape[-1], capacity)
+    return insert(buffer, {k: jnp.asarray(arrays[k], jnp.float32) for k in TRANSITION_KEYS})
+
+
+def insert(buffer: ReplayBuffer, transitions: dict[str, jax.Array]) -> ReplayBuffer:
+    """Write a batch of transitions (leading axis) at the insert index, overwriting the oldest when full."""
+    count = transitions["observations"].shape[0]
+    rows = (buffer.insert_index + jnp.arange(count)) % buffer.capacity
+    data = {k: v.at[rows].set(transitions[k].astype(v.dtype)) for k, v in buffer.data.items()}
+    return buffer.replace(data=data, size=jnp.minimum(buffer.size + count, buffer.capacity),
+                          insert_index=(buffer.insert_index + count) % buffer.capacity)
+
+
+def sample(buffer: ReplayBuffer, rng: jax.Array, batch_size: int) -> dict[str, jax.Array]:
+    """Uniform sample (with replacement) of the valid rows."""
+    rows = jax.random.randint(rng, (batch_size,), 0, jnp.maximum(buffer.size, 1))
+    return {k: v[rows] for k, v in buffer.data.items()}
+
+
+def sample_mixture(offline: ReplayBuffer, online: ReplayBuffer, rng: jax.Array, batch_size: int,
+                   offline_ratio: float) -> dict[str, jax.Array]:
+    """RLPD-style batch: round(ratio · batch) rows from the offline data, the rest from the online buffer."""
+    num_offline = int(round(offline_ratio * batch_size))
+    offline_rng, online_rng = jax.random.split(rng)
+    parts = [sample(offline, offline_rng, num_offline), sample(online, online_rng, batch_size - num_offline)]
+    return {k: jnp.concatenate([p[k] for p in parts]) for k in parts[0]}

@@ -1,0 +1,120 @@
+"""OGBench `.npz` datasets: loading (default and compact formats), singletask relabelling, finding or generating.
+
+Files are looked up, in order, in `$MJX_O2O_DATA` (default `~/.cache/mjx_o2o/data`) and OGBench's own
+`~/.ogbench/data`; a missing dataset is generated with the env family's scripted collector and cached.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+ACTION_CLIP = 1.0 - 1e-5
+REQUIRED_KEYS = ("observations", "actions", "terminals")
+OGBENCH_DATA_DIR = Path("~/.ogbench/data").expanduser()
+
+
+class DatasetError(ValueError):
+    """A dataset file is missing, corrupt, or has the wrong keys or shapes."""
+
+
+def data_dir() -> Path:
+    return Path(os.environ.get("MJX_O2O_DATA", Path("~/.cache/mjx_o2o/data").expanduser()))
+
+
+def read_npz(path: str | Path) -> dict[str, np.ndarray]:
+    """Raw arrays of an OGBench-format file, validated: keys, equal lengths, episode ends marked."""
+    path = Path(path)
+    if not path.is_file():
+        raise DatasetError(f"Dataset {path} does not exist; run `mjx-o2o data generate` or pass --dataset-path.")
+    try:
+        with np.load(path) as file:
+            raw = {k: file[k] for k in file.files}
+    except Exception as err:  # zip, pickle or truncation errors all mean the same thing to a user
+        raise DatasetError(f"Dataset {path} is unreadable ({err}); delete it and regenerate it.") from err
+    missing = [k for k in REQUIRED_KEYS if k not in raw]
+    if missing:
+        raise DatasetError(f"Dataset {path} lacks keys {missing} (has {sorted(raw)}); it is not in OGBench's format.")
+    lengths = {k: len(v) for k, v in raw.items()}
+    if len(set(lengths.values())) != 1:
+        raise DatasetError(f"Dataset {path} has arrays of different lengths {lengths}; the file is corrupt.")
+    if raw["observations"].ndim != 2 or raw["actions"].ndim != 2:
+        raise DatasetError(f"Dataset {path}: observations and actions must be 2-D, got "
+                           f"{raw['observations'].shape} and {raw['actions'].shape}.")
+    if not raw["terminals"][-1]:
+        raise DatasetError(f"Dataset {path}: the last step is not marked terminal; the file is truncated.")
+    return raw
+
+
+def to_transitions(raw: dict[str, np.ndarray], compact: bool = False) -> dict[str, np.ndarray]:
+    """OGBench's two in-memory formats.
+
+    Default: drop each episode's last state and pair every other state with its successor
+    (`next_observations`); `terminals` then marks each episode's last transition. Compact: keep all states,
+    add `valids` (0 on each episode's last state, whose successor is not in the data) and mark terminal the
+    last two states of each episode, as OGBench does.
+    """
+    terminals = raw["terminals"].astype(np.float32)
+    out = {"observations": raw["observations"].astype(np.float32),
+           "actions": np.clip(raw["actions"].astype(np.float32), -ACTION_CLIP, ACTION_CLIP)}
+    info = {k: raw[k] for k in ("qpos", "qvel") if k in raw}
+    shifted_terminals = np.concatenate([terminals[1:], [1.0]]).astype(np.float32)
+    if compact:
+        out["valids"] = 1.0 - terminals
+        out["terminals"] = np.minimum(terminals + shifted_terminals, 1.0)
+        return {**out, **info}
+    keep = ~terminals.astype(bool)
+    next_keep = np.concatenate([[False], keep[:-1]])
+    out = {"observations": out["observations"][keep], "actions": out["actions"][keep],
+           "next_observations": out["observations"][next_keep], "terminals": shifted_terminals[keep]}
+    return {**out, **{k: v[keep] for k, v in info.items()}}
+
+
+def relabel(dataset: dict[str, np.ndarray], env, chunk: int = 65536) -> dict[str, np.ndarray]:
+    """Singletask rewards and masks (= 1 − success) from the env's own success function on each state's qpos."""
+    if "qpos" not in dataset:
+        raise DatasetError("Singletask relabelling needs 'qpos' in the dataset; this file has none.")
+    score = jax.jit(jax.vmap(env.reward_and_success))
+    qpos = dataset["qpos"]
+    pieces = [score(jnp.asarray(qpos[i:i + chunk])) for i in range(0, len(qpos), chunk)]
+    rewards = np.concatenate([np.asarray(r) for r, _ in pieces]).astype(np.float32)
+    successes = np.concatenate([np.asarray(s) for _, s in pieces]).astype(np.float32)
+    return {**dataset, "rewards": rewards, "masks": 1.0 - successes}
+
+
+def check_matches_env(dataset: dict[str, np.ndarray], env, path: str | Path) -> None:
+    obs_dim, act_dim = dataset["observations"].shape[-1], dataset["actions"].shape[-1]
+    if (obs_dim, act_dim) != (env.observation_size, env.action_size):
+        raise DatasetError(f"Dataset {path} has obs/action dims {obs_dim}/{act_dim} but the env expects "
+                           f"{env.observation_size}/{env.action_size}; it belongs to another env.")
+
+
+def find_dataset(dataset_name: str) -> Path | None:
+    for directory in (data_dir(), OGBENCH_DATA_DIR):
+        candidate = directory / f"{dataset_name}.npz"
+        if candidate.is_file():
+            return candidate
+    return None
+
+
+def load_for_env(env_name: str, env, dataset_path: str | Path | None = None, seed: int = 0,
+                 generate_if_missing: bool = True) -> tuple[dict[str, np.ndarray], Path]:
+    """The relabelled training transitions for `env_name`: from `dataset_path`, the caches, or generated."""
+    from envs.registry import parse
+    from mjx_o2o.data.generate import generate_dataset
+
+    if dataset_path is None:
+        spec, _ = parse(env_name)
+        dataset_path = find_dataset(spec.dataset_name)
+        if dataset_path is None:
+            if not generate_if_missing:
+                raise DatasetError(f"No {spec.dataset_name}.npz in {data_dir()} or {OGBENCH_DATA_DIR}; run "
+                                   f"`mjx-o2o data generate --env {spec.dataset_name}`.")
+            dataset_path = generate_dataset(env_name, data_dir(), seed=seed)[0]
+    dataset = relabel(to_transitions(read_npz(dataset_path)), env)
+    check_matches_env(dataset, env, dataset_path)
+    return dataset, Path(dataset_path)

@@ -1,0 +1,57 @@
+"""Per-run output directories and CSV logs (`train.csv`, `eval.csv`) with the course's column names."""
+
+from __future__ import annotations
+
+import csv
+import json
+from pathlib import Path
+
+
+def new_run_dir(root: Path, name: str) -> Path:
+    """`root/name`, or `root/name-2`, `-3`, ... when taken: an existing run is never overwritten."""
+    candidate, index = root / name, 1
+    while candidate.exists():
+        index += 1
+        candidate = root / f"{name}-{index}"
+    candidate.mkdir(parents=True)
+    return candidate
+
+
+class CsvLog:
+    """Appends rows with fixed columns (a row's missing keys stay blank; unknown keys are an error, not lost)."""
+
+    def __init__(self, path: Path, columns: list[str]):
+        self.path = path
+        self._columns = columns
+        if not path.exists():
+            with path.open("w", newline="") as f:
+                csv.writer(f).writerow(columns)
+
+    def write(self, row: dict) -> None:
+        unknown = set(row) - set(self._columns)
+        if unknown:
+            raise KeyError(f"{self.path}: unknown columns {sorted(unknown)}.")
+        with self.path.open("a", newline="") as f:
+            csv.DictWriter(f, self._columns, restval="").writerow(row)
+
+    def truncate_after(self, step: int) -> None:
+        """Drop rows logged after `step` (they are redone when a run resumes from the checkpoint at `step`)."""
+        if not self.path.exists():
+            return
+        with self.path.open() as f:
+            rows = list(csv.DictReader(f))
+        kept = [r for r in rows if int(float(r["step"])) <= step]
+        with self.path.open("w", newline="") as f:
+            writer = csv.DictWriter(f, self._columns)
+            writer.writeheader()
+            writer.writerows(kept)
+
+    def rows(self) -> list[dict]:
+        if not self.path.exists():
+            return []
+        with self.path.open() as f:
+            return list(csv.DictReader(f))
+
+
+def write_json(path: Path, value: dict) -> None:
+    path.write_text(json.dumps(value, indent=2, sort_keys=True, default=str))

@@ -1,0 +1,56 @@
+"""The run's own settings (everything that is not an agent hyper-parameter), with the course's defaults."""
+
+from __future__ import annotations
+
+import dataclasses
+
+
+@dataclasses.dataclass(frozen=True)
+class RunConfig:
+    env_name: str = "cube-single-play-singletask-task1-v0"
+    agent: str = "fql"
+    seeds: tuple[int, ...] = (0,)
+    run_group: str = "default"
+    run_name: str | None = None  # default: "<agent>"
+    offline_steps: int = 500_000
+    online_steps: int = 100_000  # env transitions, summed over the parallel envs
+    log_interval: int = 5_000
+    eval_interval: int = 100_000
+    eval_episodes: int = 25
+    eval_deterministic: bool = False  # FQL/OGBench evaluate with sampled actions
+    save_interval: int = 100_000
+    num_envs: int = 1
+    utd: int = 1  # gradient updates per env transition in the online phase
+    buffer_capacity: int = 1_000_000
+    offline_data: int = 0  # offline transitions copied into the online buffer (-1: all)
+    offline_ratio: float = 0.0  # fraction of each online batch drawn from the offline data (RLPD-style)
+    wsrl_steps: int = 0  # online steps collected with the offline policy before any update (WSRL)
+    dataset_path: str | None = None
+    exp_dir: str = "exp"
+    checkpoint_dir: str = "checkpoints"
+    preset: str | None = None
+    resume: bool = False
+    progress: bool = True
+
+    def validate(self) -> None:
+        """Static shapes need the phases to split into whole log chunks; say which flag to change."""
+        checks = [
+            (self.log_interval > 0, "--log-interval must be positive"),
+            (self.offline_steps % self.log_interval == 0, "--offline-steps must be a multiple of --log-interval"),
+            (self.online_steps % self.log_interval == 0, "--online-steps must be a multiple of --log-interval"),
+            (self.eval_interval % self.log_interval == 0, "--eval-interval must be a multiple of --log-interval"),
+            (self.save_interval % self.log_interval == 0, "--save-interval must be a multiple of --log-interval"),
+            (self.log_interval % self.num_envs == 0, "--log-interval must be a multiple of --num-envs"),
+            (self.wsrl_steps % self.log_interval == 0, "--wsrl-steps must be a multiple of --log-interval"),
+            (0.0 <= self.offline_ratio < 1.0, "--offline-ratio must lie in [0, 1)"),
+            (self.offline_data >= -1, "--offline-data must be -1 (all) or a count >= 0"),
+            (len(self.seeds) == len(set(self.seeds)) and self.seeds, "--seeds must be distinct and non-empty"),
+            (self.eval_episodes > 0, "--eval-episodes must be positive"),
+        ]
+        problems = [message for ok, message in checks if not ok]
+        if problems:
+            raise ValueError("; ".join(problems) + ".")
+
+    @property
+    def name(self) -> str:
+        return self.run_name or self.agent

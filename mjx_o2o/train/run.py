@@ -1,0 +1,259 @@
+"""One experiment end to end: dataset → offline phase → bridge → online phase → evaluation, for one or more
+seeds (and sweep points) as one vmapped program, with logs, plots and resumable checkpoints."""
+
+from __future__ import annotations
+
+import dataclasses
+import platform
+import time
+from pathlib import Path
+
+import jax
+import numpy as np
+from tqdm.auto import tqdm
+
+import configs
+import envs
+from mjx_o2o import __version__
+from mjx_o2o.agents import get_agent
+from mjx_o2o.checkpoint import Checkpointer, CheckpointError
+from mjx_o2o.data.datasets import load_for_env
+from mjx_o2o.logging import CsvLog, write_json
+from mjx_o2o.plots import plot_success
+from mjx_o2o.train.config import RunConfig
+from mjx_o2o.train.trainer import RunState, Trainer
+
+RESUME_IGNORED = ("resume", "progress")
+
+
+@dataclasses.dataclass
+class RunOutputs:
+    run_dirs: list[Path]
+    checkpoint_dir: Path
+    final_eval: list[dict]
+    timing: dict
+
+
+class Run:
+    """Host driver: owns the output directories, the logs, the checkpointer and the progress bar."""
+
+    def __init__(self, config: RunConfig, agent_overrides: dict | None = None, hparams: dict | None = None,
+                 run_labels: list[str] | None = None):
+        config.validate()
+        self.env_name = envs.canonical_name(config.env_name)
+        self.config = dataclasses.replace(config, env_name=self.env_name)
+        if config.preset is not None:
+            self.config = dataclasses.replace(self.config, **{
+                k: v for k, v in configs.preset_module(config.preset).RUN_OVERRIDES.items()
+                if getattr(config, k) == getattr(RunConfig(), k)})
+            self.config.validate()
+        self.agent_config = configs.agent_config(config.agent, self.env_name, config.preset, agent_overrides)
+        self.hparams = hparams
+        self.labels = run_labels or [f"seed{s}" for s in self.config.seeds]
+        self.env = envs.make(self.env_name)
+        dataset, self.dataset_path = load_for_env(self.env_name, self.env, self.config.dataset_path)
+        self.trainer = Trainer(self.config, get_agent(config.agent), self.agent_config, self.env, dataset)
+        self._choose_dirs()
+
+    # --- directories and records -------------------------------------------------------------------------------
+    def _choose_dirs(self) -> None:
+        root = Path(self.config.exp_dir) / self.config.run_group / self.env_name
+        ckpt_root = Path(self.config.checkpoint_dir) / self.config.run_group / self.env_name
+        name, index = self.config.name, 1
+        taken = lambda n: (ckpt_root / n).exists() or any((root / f"{n}_{label}").exists() for label in self.labels)
+        if self.config.resume:
+            if not taken(name):
+                raise CheckpointError(f"--resume: no run named {name!r} in {root}; drop --resume to start it.")
+        else:
+            while taken(name):
+                index += 1
+                name = f"{self.config.name}-{index}"
+        self.name = name
+        self.run_dirs = [root / f"{name}_{label}" for label in self.labels]
+        self.checkpoint_dir = ckpt_root / name
+        for d in self.run_dirs:
+            d.mkdir(parents=True, exist_ok=True)
+
+    def _flags(self) -> dict:
+        return {"run": dataclasses.asdict(self.config), "agent": dataclasses.asdict(self.agent_config),
+                "run_name": self.name, "dataset_path": str(self.dataset_path), "version": __version__,
+                "jax": jax.__version__, "device": str(jax.devices()[0].device_kind), "host": platform.node()}
+
+    def _check_resumable(self, meta: dict) -> None:
+        saved = {**meta["flags"]["run"], **{f"agent.{k}": v for k, v in meta["flags"]["agent"].items()}}
+        now = {**dataclasses.asdict(self.config), **{f"agent.{k}": v for k, v in
+                                                    dataclasses.asdict(self.agent_config).items()}}
+        differ = sorted(k for k in now if k not in RESUME_IGNORED and
+                        _jsonable(now[k]) != _jsonable(saved.get(k)))
+        if differ:
+            raise CheckpointError(f"--resume: the checkpoint in {self.checkpoint_dir} was made with other values of "
+                                  f"{differ}; resume with the original flags or start a new run.")
+
+    # --- the run -------------------------------------------------------------------------------------------------
+    def run(self) -> RunOutputs:
+        cfg, trainer = self.config, self.trainer
+        checkpointer = Checkpointer(self.checkpoint_dir)
+        states = trainer.init_states(cfg.seeds, self.hparams)
+        bridged = False
+        if cfg.resume:
+            states, meta = checkpointer.restore(states)
+            self._check_resumable(meta)
+            bridged = meta["bridged"]
+        step = int(states.offline_step[0]) + int(states.online_step[0])
+        train_logs, eval_logs = self._open_logs(states, truncate_after=step if cfg.resume else None)
+        for d in self.run_dirs:
+            write_json(d / "flags.json", self._flags())
+
+        timing = {"compile_s": 0.0, "offline_s": 0.0, "online_s": 0.0, "eval_s": 0.0, "checkpoint_s": 0.0}
+        start = time.perf_counter()
+        total = cfg.offline_steps + cfg.online_steps
+        bar = tqdm(total=total, initial=step, disable=not cfg.progress, unit="step", dynamic_ncols=True)
+        last_success = None
+
+        def save(states, bridged):
+            t = time.perf_counter()
+            checkpointer.save(int(states.offline_step[0]) + int(states.online_step[0]), states,
+                              {"flags": self._flags(), "bridged": bridged})
+            timing["checkpoint_s"] += time.perf_counter() - t
+
+        def evaluate(states, phase):
+            nonlocal last_success
+            t = time.perf_counter()
+            offline, online = int(states.offline_step[0]), int(states.online_step[0])
+            keys = jax.vmap(lambda s: jax.random.fold_in(jax.random.PRNGKey(s), 10_000_019 + offline + online))(
+                np.asarray(cfg.seeds))
+            results = jax.device_get(trainer.evaluate(states.agent, keys))
+            timing["eval_s"] += time.perf_counter() - t
+            rows = []
+            for i, log in enumerate(eval_logs):
+                row = {"step": offline + online, "phase": phase, "offline_step": offline, "online_step": online,
+                       "wall_time": round(time.perf_counter() - start, 3),
+                       **{k: float(v[i]) for k, v in results.items()}}
+                log.write(row)
+                rows.append(row)
+            last_success = float(np.mean(results["eval/success_rate"]))
+            return rows
+
+        compiled = {}
+
+        def compiled_chunk(kind, fn, states):
+            """Ahead-of-time compile each chunk once, so compile time is measured apart from run time."""
+            if kind not in compiled:
+                t = time.perf_counter()
+                compiled[kind] = fn.lower(states, trainer.offline_buffer).compile()
+                timing["compile_s"] += time.perf_counter() - t
+            return compiled[kind]
+
+        if step == 0:
+            evaluate(states, "offline")
+        final_rows = None
+        while int(states.offline_step[0]) < cfg.offline_steps:
+            chunk = compiled_chunk("offline", trainer.offline_chunk, states)
+            t = time.perf_counter()
+            states, metrics = chunk(states, trainer.offline_buffer)
+            metrics = jax.device_get(metrics)
+            elapsed = time.perf_counter() - t
+            timing["offline_s"] += elapsed
+            step = int(states.offline_step[0])
+            self._check_finite(metrics, step - cfg.log_interval, checkpointer)
+            self._log_train(train_logs, metrics, step, "offline", cfg.log_interval / elapsed, start)
+            bar.update(cfg.log_interval)
+            bar.set_postfix(phase="offline", success=last_success, refresh=False)
+            if step % cfg.eval_interval == 0 or step == cfg.offline_steps:
+                final_rows = evaluate(states, "offline")
+            if step % cfg.save_interval == 0 and step < cfg.offline_steps:
+                save(states, False)
+
+        if not bridged:
+            states = trainer.seed_online_buffer(states, cfg.seeds)
+            bridged = True
+            save(states, True)
+
+        while int(states.online_step[0]) < cfg.online_steps:
+            warmup = int(states.online_step[0]) < cfg.wsrl_steps
+            chunk = (compiled_chunk("warmup", trainer.warmup_chunk, states) if warmup
+                     else compiled_chunk("online", trainer.online_chunk, states))
+            t = time.perf_counter()
+            states, metrics = chunk(states, trainer.offline_buffer)
+            metrics = jax.device_get(metrics)
+            elapsed = time.perf_counter() - t
+            timing["online_s"] += elapsed
+            online = int(states.online_step[0])
+            step = cfg.offline_steps + online
+            self._check_finite(metrics, step - cfg.log_interval, checkpointer)
+            self._log_train(train_logs, metrics, step, "warmup" if warmup else "online",
+                            cfg.log_interval / elapsed, start)
+            bar.update(cfg.log_interval)
+            bar.set_postfix(phase="online", success=last_success, refresh=False)
+            if online % cfg.eval_interval == 0 or online == cfg.online_steps:
+                final_rows = evaluate(states, "online")
+            if online % cfg.save_interval == 0 or online == cfg.online_steps:
+                save(states, True)
+        bar.close()
+        if final_rows is None:  # resumed a run that had already finished
+            final_rows = [log.rows()[-1] for log in eval_logs]
+        checkpointer.close()
+        timing["total_s"] = time.perf_counter() - start
+        timing["host_s"] = timing["total_s"] - sum(v for k, v in timing.items() if k != "total_s")
+        self._plot(eval_logs)
+        for d in self.run_dirs:
+            write_json(d / "timing.json", timing)
+        return RunOutputs(self.run_dirs, self.checkpoint_dir, final_rows, timing)
+
+    # --- helpers -----------------------------------------------------------------------------------------------
+    def _metric_names(self, states: RunState) -> list[str]:
+        batch = {k: v[: self.trainer.batch_size] for k, v in self.trainer.offline_buffer.data.items()}
+        one_agent = jax.tree.map(lambda x: x[0], states.agent)
+        shapes = jax.eval_shape(self.trainer.agent.update, one_agent, batch, jax.random.PRNGKey(0))[1]
+        return sorted(shapes)
+
+    def _open_logs(self, states: RunState, truncate_after: int | None):
+        columns = ["step", "phase", "wall_time", "steps_per_s"] + self._metric_names(states) + [
+            "online/episode_success", "online/episodes"]
+        eval_columns = ["step", "phase", "offline_step", "online_step", "wall_time", "eval/success_rate",
+                        "eval/episode_return", "eval/episode_length"]
+        train_logs = [CsvLog(d / "train.csv", columns) for d in self.run_dirs]
+        eval_logs = [CsvLog(d / "eval.csv", eval_columns) for d in self.run_dirs]
+        if truncate_after is not None:
+            for log in train_logs + eval_logs:
+                log.truncate_after(truncate_after)
+        return train_logs, eval_logs
+
+    def _log_train(self, logs, metrics: dict, step: int, phase: str, steps_per_s: float, start: float) -> None:
+        episodes = metrics.pop("online/episodes", None)
+        successes = metrics.pop("online/successes", None)
+        for i, log in enumerate(logs):
+            row = {"step": step, "phase": phase, "wall_time": round(time.perf_counter() - start, 3),
+                   "steps_per_s": round(steps_per_s, 2), **{k: float(np.mean(v[i])) for k, v in metrics.items()}}
+            if episodes is not None:
+                count = float(episodes[i].sum())
+                row["online/episodes"] = count
+                row["online/episode_success"] = float(successes[i].sum()) / count if count else ""
+            log.write(row)
+
+    def _check_finite(self, metrics: dict, first_step: int, checkpointer: Checkpointer) -> None:
+        for name, values in metrics.items():
+            bad = ~np.isfinite(values)
+            if bad.any():
+                run, offset = np.argwhere(bad)[0][:2]
+                raise FloatingPointError(
+                    f"{name} became NaN/inf at step {first_step + int(offset) + 1} in run {self.labels[run]}; "
+                    f"the last good checkpoint is step {checkpointer.latest_step()} in {self.checkpoint_dir}. "
+                    "Lower the learning rate or alpha, or check the dataset.")
+
+    def _plot(self, eval_logs) -> None:
+        curves = {label: log.rows() for label, log in zip(self.labels, eval_logs)}
+        for d, (label, rows) in zip(self.run_dirs, curves.items()):
+            plot_success({label: rows}, self.config.offline_steps, d / "success.png",
+                         f"{self.config.agent} on {self.env_name}")
+        if len(curves) > 1:
+            plot_success(curves, self.config.offline_steps, self.run_dirs[0].parent / f"{self.name}_success.png",
+                         f"{self.config.agent} on {self.env_name}")
+
+
+def _jsonable(value):
+    return list(value) if isinstance(value, tuple) else value
+
+
+def train(config: RunConfig, agent_overrides: dict | None = None) -> RunOutputs:
+    return Run(config, agent_overrides).run()

@@ -1,0 +1,160 @@
+"""The jitted pieces of a run: offline chunk, online chunk, evaluation, all vmapped over a leading run axis.
+
+A run's whole state is one pytree (`RunState`). Each host call advances every run by `log_interval` steps inside
+one compiled `lax.scan`, so the host only touches the device at logging, evaluation and checkpoint boundaries.
+"""
+
+from __future__ import annotations
+
+from types import ModuleType
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+from flax import struct
+
+from envs.base import Env, State, wrap_for_eval, wrap_for_training
+from mjx_o2o.agents.common import AgentState
+from mjx_o2o.data import buffer as replay
+from mjx_o2o.train.config import RunConfig
+
+
+@struct.dataclass
+class RunState:
+    agent: AgentState
+    buffer: replay.ReplayBuffer  # the online replay buffer
+    env_state: State  # the num_envs training envs
+    rng: jax.Array
+    offline_step: jax.Array
+    online_step: jax.Array
+
+
+def retained_count(config: RunConfig, dataset_size: int) -> int:
+    return dataset_size if config.offline_data == -1 else min(config.offline_data, dataset_size)
+
+
+class Trainer:
+    """Builds and compiles the chunk functions for one config; `states` etc. carry a leading run axis."""
+
+    def __init__(self, config: RunConfig, agent: ModuleType, agent_config, env: Env, dataset: dict[str, np.ndarray]):
+        self.config, self.agent, self.agent_config, self.env = config, agent, agent_config, env
+        self.train_env = wrap_for_training(env)
+        self.eval_env = wrap_for_eval(env)
+        self.dataset = dataset
+        self.offline_buffer = replay.from_arrays(dataset)
+        self.num_retained = retained_count(config, len(dataset["observations"]))
+        self.buffer_capacity = max(config.num_envs, min(config.buffer_capacity,
+                                                        config.online_steps + self.num_retained))
+        if self.num_retained > self.buffer_capacity:
+            raise ValueError(f"--offline-data {self.num_retained} exceeds --replay-buffer-capacity "
+                             f"{config.buffer_capacity}; raise the capacity.")
+        self.batch_size = agent_config.batch_size
+        batched = lambda f, **kw: jax.jit(jax.vmap(f, in_axes=(0, None)), **kw)
+        self.offline_chunk = batched(self._offline_chunk)
+        self.online_chunk = batched(lambda run, off: self._online_chunk(run, off, update=True))
+        self.warmup_chunk = batched(lambda run, off: self._online_chunk(run, off, update=False))
+        self.evaluate = jax.jit(jax.vmap(self._evaluate))
+
+    # --- state -----------------------------------------------------------------------------------------------
+    def init_state(self, seed: jax.Array, hparams: dict | None = None) -> RunState:
+        agent_rng, env_rng, run_rng = jax.random.split(jax.random.PRNGKey(seed), 3)
+        agent_state = self.agent.init(agent_rng, self.env.observation_size, self.env.action_size, self.agent_config)
+        if hparams:
+            agent_state = agent_state.replace(hparams={**agent_state.hparams, **hparams})
+        env_state = self.train_env.reset(jax.random.split(env_rng, self.config.num_envs))
+        buffer = replay.empty(self.env.observation_size, self.env.action_size, self.buffer_capacity)
+        zero = jnp.zeros((), jnp.int32)
+        return RunState(agent=agent_state, buffer=buffer, env_state=env_state, rng=run_rng, offline_step=zero,
+                        online_step=zero)
+
+    def init_states(self, seeds, hparams: dict | None = None) -> RunState:
+        """One RunState per run, stacked; `hparams` maps a sweepable name to one value per run."""
+        return jax.jit(jax.vmap(self.init_state))(jnp.asarray(seeds, jnp.int32), hparams)
+
+    def seed_online_buffer(self, states: RunState, seeds) -> RunState:
+        """Copy `num_retained` offline transitions (from uniformly chosen whole episodes) into each online buffer."""
+        if self.num_retained == 0:
+            return states
+        buffers = [replay.insert(jax.tree.map(lambda x: x[i], states.buffer),
+                                 {k: jnp.asarray(v) for k, v in self._retained_transitions(seed).items()})
+                   for i, seed in enumerate(seeds)]
+        return states.replace(buffer=jax.tree.map(lambda *xs: jnp.stack(xs), *buffers))
+
+    def _retained_transitions(self, seed: int) -> dict[str, np.ndarray]:
+        size = len(self.dataset["observations"])
+        if self.num_retained == size:
+            rows = np.arange(size)
+        else:
+            ends = np.flatnonzero(self.dataset["terminals"]) + 1
+            starts = np.concatenate([[0], ends[:-1]])
+            order = np.random.default_rng(seed).permutation(len(starts))
+            rows = np.concatenate([np.arange(starts[e], ends[e]) for e in order])[: self.num_retained]
+        return {k: self.dataset[k][rows] for k in replay.TRANSITION_KEYS}
+
+    # --- compiled bodies (one run; vmapped above) --------------------------------------------------------------
+    def _offline_chunk(self, run: RunState, offline_buffer: replay.ReplayBuffer):
+        def body(run, _):
+            rng, sample_rng, update_rng = jax.random.split(run.rng, 3)
+            batch = replay.sample(offline_buffer, sample_rng, self.batch_size)
+            agent_state, metrics = self.agent.update(run.agent, batch, update_rng)
+            return run.replace(agent=agent_state, rng=rng, offline_step=run.offline_step + 1), metrics
+
+        return jax.lax.scan(body, run, None, length=self.config.log_interval)
+
+    def _online_batch(self, online: replay.ReplayBuffer, offline: replay.ReplayBuffer, rng: jax.Array) -> dict:
+        if self.config.offline_ratio > 0:
+            return replay.sample_mixture(offline, online, rng, self.batch_size, self.config.offline_ratio)
+        return replay.sample(online, rng, self.batch_size)
+
+    def _online_chunk(self, run: RunState, offline_buffer: replay.ReplayBuffer, update: bool):
+        num_envs, updates_per_iteration = self.config.num_envs, self.config.utd * self.config.num_envs
+
+        def body(run, _):
+            rng, act_rng, update_rng = jax.random.split(run.rng, 3)
+            actions = self.agent.act(run.agent, run.env_state.obs, act_rng, False)
+            next_state = self.train_env.step(run.env_state, actions)
+            terminated = next_state.done * (1.0 - next_state.info["truncation"])
+            buffer = replay.insert(run.buffer, {
+                "observations": run.env_state.obs, "actions": actions, "rewards": next_state.reward,
+                "next_observations": next_state.info["final_obs"], "masks": 1.0 - terminated,
+                "terminals": next_state.done})
+            agent_state, metrics = run.agent, {}
+            if update:
+                def update_step(agent_state, key):
+                    batch_rng, step_rng = jax.random.split(key)
+                    return self.agent.update(agent_state, self._online_batch(buffer, offline_buffer, batch_rng),
+                                             step_rng)
+
+                agent_state, metrics = jax.lax.scan(update_step, agent_state,
+                                                    jax.random.split(update_rng, updates_per_iteration))
+                metrics = jax.tree.map(lambda m: m.mean(axis=0), metrics)
+            metrics["online/episodes"] = next_state.done.sum()
+            metrics["online/successes"] = (next_state.done * next_state.metrics["success"]).sum()
+            run = run.replace(agent=agent_state, buffer=buffer, env_state=next_state, rng=rng,
+                              online_step=run.online_step + num_envs)
+            return run, metrics
+
+        return jax.lax.scan(body, run, None, length=self.config.log_interval // num_envs)
+
+    def _evaluate(self, agent_state: AgentState, rng: jax.Array) -> dict[str, jax.Array]:
+        """`eval_episodes` full episodes in parallel; success is the final step's (OGBench's metric)."""
+        episodes = self.config.eval_episodes
+        reset_rng, act_rng = jax.random.split(rng)
+        state = self.eval_env.reset(jax.random.split(reset_rng, episodes))
+        zeros = jnp.zeros(episodes)
+
+        def body(carry, key):
+            state, finished, final_success, episode_return, length = carry
+            actions = self.agent.act(agent_state, state.obs, key, self.config.eval_deterministic)
+            state = self.eval_env.step(state, actions)
+            active = 1.0 - finished
+            final_success = jnp.where(finished > 0, final_success, state.metrics["success"])
+            carry = (state, jnp.maximum(finished, state.done), final_success,
+                     episode_return + active * state.reward, length + active)
+            return carry, None
+
+        carry, _ = jax.lax.scan(body, (state, zeros, zeros, zeros, zeros),
+                                jax.random.split(act_rng, self.env.episode_length))
+        _, _, final_success, episode_return, length = carry
+        return {"eval/success_rate": final_success.mean(), "eval/episode_return": episode_return.mean(),
+                "eval/episode_length": length.mean()}
