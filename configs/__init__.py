@@ -16,14 +16,23 @@ def agent_values(agent: str, env_name: str, preset: str | None = None, overrides
     family = parse(env_name)[0].family
     values = {**module.DEFAULTS, **module.TASK_OVERRIDES.get(family, {})}
     if preset is not None:
-        values.update(preset_module(preset).AGENT_OVERRIDES.get(agent, {}))
         values.update(preset_module(preset).AGENT_OVERRIDES.get("*", {}))
+        values.update(preset_module(preset).AGENT_OVERRIDES.get(agent, {}))
     values.update({k: v for k, v in (overrides or {}).items() if v is not None})
     return values
 
 
 def agent_config(agent: str, env_name: str, preset: str | None = None, overrides: dict | None = None):
     return config_from_dict(get_agent(agent).Config, agent_values(agent, env_name, preset, overrides))
+
+
+def run_config(preset: str | None = None, **given):
+    """A RunConfig from the values a user gave; a preset fills in only the ones not given."""
+    from mjx_o2o.train.config import RunConfig
+
+    values = dict(preset_module(preset).RUN_OVERRIDES) if preset is not None else {}
+    values.update({k: v for k, v in given.items() if v is not None})
+    return RunConfig(preset=preset, **values)
 
 
 def preset_module(preset: str):

@@ -183,13 +183,16 @@ class CubeEnv(Env):
         return State(data=data, obs=self.observe(data), reward=jnp.zeros((), jnp.float32),
                      done=jnp.zeros((), jnp.float32), metrics={"success": success}, info={"rng": rng})
 
-    def reset_to(self, rng: jax.Array, qpos: jax.Array, qvel: jax.Array) -> State:
+    def reset_to(self, rng: jax.Array, qpos: jax.Array, qvel: jax.Array, ctrl: jax.Array | None = None) -> State:
+        """State at (qpos, qvel). `ctrl` (the held controls) only changes the pad-contact observation: the
+        gripper's squeeze force depends on it. Without it, controls are zero, as in a fresh MuJoCo state."""
         qpos, qvel = jnp.asarray(qpos, jnp.float32), jnp.asarray(qvel, jnp.float32)
         if qpos.shape != (self.mj_model.nq,) or qvel.shape != (self.mj_model.nv,):
             raise ValueError(f"reset_to needs qpos of shape ({self.mj_model.nq},) and qvel ({self.mj_model.nv},), "
                              f"got {qpos.shape} and {qvel.shape}.")
+        ctrl = jnp.zeros(self.mj_model.nu, jnp.float32) if ctrl is None else jnp.asarray(ctrl, jnp.float32)
         data = mjx.make_data(self.mjx_model).replace(
-            qpos=qpos, qvel=qvel,
+            qpos=qpos, qvel=qvel, ctrl=ctrl,
             mocap_pos=jnp.asarray(self.goal_xyzs), mocap_quat=jnp.tile(jnp.array([1.0, 0, 0, 0]), (self.num_cubes, 1)))
         data = mjx.forward(self.mjx_model, data)
         data = mjx.rne_postconstraint(self.mjx_model, data)

@@ -22,13 +22,14 @@ def ogbench_env(num_cubes: int, task_id: int):
     return ogbench.make_env_and_datasets(f"{family}-play-singletask-task{task_id}-v0", env_only=True)
 
 
-def cpu_set_state(cpu_env, qpos: np.ndarray, qvel: np.ndarray) -> np.ndarray:
-    """Put the CPU env in (qpos, qvel) and return its observation, contact forces included.
+def cpu_set_state(cpu_env, qpos: np.ndarray, qvel: np.ndarray, ctrl: np.ndarray | None = None) -> np.ndarray:
+    """Put the CPU env in (qpos, qvel, ctrl) and return its observation, contact forces included.
 
     OGBench's `set_state` runs `mj_forward` only, which leaves the pad-contact observation stale; we add the
     `mj_rnePostConstraint` its `step` runs so both sides observe the same state.
     """
     env = cpu_env.unwrapped
+    env._data.ctrl[:] = 0.0 if ctrl is None else ctrl
     env.set_state(np.asarray(qpos, np.float64), np.asarray(qvel, np.float64))
     mujoco.mj_rnePostConstraint(env._model, env._data)
     env.post_step()
@@ -46,8 +47,8 @@ def cpu_rollout(cpu_env, actions: np.ndarray) -> dict[str, np.ndarray]:
     return {k: np.stack(v) for k, v in out.items()}
 
 
-def play_states(cpu_env, num_states: int, seed: int, steps_between: int = 7) -> tuple[np.ndarray, np.ndarray]:
-    """Reachable (qpos, qvel) pairs: OGBench task resets followed by its own pick-and-place oracle.
+def play_states(cpu_env, num_states: int, seed: int, steps_between: int = 7) -> tuple[np.ndarray, ...]:
+    """Reachable (qpos, qvel, ctrl) triples: OGBench task resets followed by its own pick-and-place oracle.
 
     The oracle grasps, lifts, carries and places cubes, so the states include gripper-cube contact, held
     cubes, moving arms and cubes at rest, which random actions alone rarely reach.
@@ -56,7 +57,7 @@ def play_states(cpu_env, num_states: int, seed: int, steps_between: int = 7) -> 
 
     env = cpu_env.unwrapped
     rng = np.random.default_rng(seed)
-    qpos, qvel = [], []
+    qpos, qvel, ctrl = [], [], []
     episode = 0
     while len(qpos) < num_states:
         ob, info = cpu_env.reset(seed=int(seed * 1000 + episode))
@@ -74,7 +75,8 @@ def play_states(cpu_env, num_states: int, seed: int, steps_between: int = 7) -> 
                 if t % steps_between == 0:
                     qpos.append(env._data.qpos.copy())
                     qvel.append(env._data.qvel.copy())
-    return np.stack(qpos), np.stack(qvel)
+                    ctrl.append(env._data.ctrl.copy())
+    return np.stack(qpos), np.stack(qvel), np.stack(ctrl)
 
 
 def oracle_info(env, info: dict, block: int, goal_xyz: np.ndarray, goal_yaw: float) -> dict:
@@ -102,17 +104,20 @@ class JittedEnv:
 
     def __init__(self, env: CubeEnv):
         self.env = env
+        self.reset = jax.jit(env.reset)
         self.reset_to = jax.jit(env.reset_to)
         self.step = jax.jit(env.step)
         self.batch_reset_to = jax.jit(jax.vmap(env.reset_to))
         self.batch_step = jax.jit(jax.vmap(env.step))
-        self.batch_observe_from = jax.jit(jax.vmap(lambda qpos, qvel: env.reset_to(jax.random.PRNGKey(0), qpos, qvel).obs))
+        self.batch_observe_from = jax.jit(jax.vmap(
+            lambda qpos, qvel, ctrl: env.reset_to(jax.random.PRNGKey(0), qpos, qvel, ctrl).obs))
 
 
-def observation_errors(jitted: JittedEnv, cpu_env, qpos: np.ndarray, qvel: np.ndarray) -> dict[str, np.ndarray]:
-    """Per-state max |obs_ours - obs_cpu| and reward/success agreement on given states."""
-    ours = np.asarray(jitted.batch_observe_from(jnp.asarray(qpos, jnp.float32), jnp.asarray(qvel, jnp.float32)))
-    theirs = np.stack([cpu_set_state(cpu_env, p, v) for p, v in zip(qpos, qvel)])
+def observation_errors(jitted: JittedEnv, cpu_env, qpos: np.ndarray, qvel: np.ndarray,
+                       ctrl: np.ndarray) -> dict[str, np.ndarray]:
+    """Per-state, per-dim |obs_ours - obs_cpu| and reward/success agreement on given states."""
+    ours = np.asarray(jitted.batch_observe_from(*(jnp.asarray(x, jnp.float32) for x in (qpos, qvel, ctrl))))
+    theirs = np.stack([cpu_set_state(cpu_env, p, v, c) for p, v, c in zip(qpos, qvel, ctrl)])
     reward, success = jax.vmap(jitted.env.reward_and_success)(jnp.asarray(qpos, jnp.float32))
     cpu_reward, cpu_success = [], []
     for p, v in zip(qpos, qvel):

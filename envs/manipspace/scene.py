@@ -5,10 +5,11 @@ Two models come out of one build:
   CPU reference our tests compare against when the `ogbench` env itself is not wanted.
 - `mjx_ready`: the same bodies, joints, actuators, tendon, equalities, inertias and options, with collision
   geometry MJX can run fast. The changes and why (each is listed with its measured size in benchmarks/cube.md):
-  * Gripper collision meshes become boxes fitted to each mesh (its bounding box in the geom frame); MJX mesh
-    colliders are slow to compile and run. Only the follower and spring-link boxes and the four pads collide:
-    a contact census of OGBench's own oracle and of random actions in the CPU env saw the gripper touch
-    cubes, the floor and itself only through these.
+  * Of the gripper, only the four pad boxes collide (with cubes, the floor and the other finger's pads); its ten
+    collision meshes collide with nothing. MJX mesh colliders are slow to compile and run, and a contact census
+    in the CPU env shows the pads carry the grasps (OGBench's oracle, 2122 steps: pads only; random actions,
+    900 steps: 76 pad contacts, 18 follower/spring-link mesh contacts with a cube). Boxes fitted to the finger meshes stick out
+    past the pads and steal the grasp contacts, so they are worse than nothing.
   * The arm capsules and the wrist cylinder collide with nothing (MJX has no cylinder-box/mesh collision; the
     census saw no arm contact in the workspace).
   * The four invisible walls (boxes that collide with cubes only) become inward-facing planes at their inner
@@ -31,7 +32,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-SCENE_VERSION = "1"  # bump when the MJX-ready edits change, so stale caches are not used
+SCENE_VERSION = "2"  # bump when the MJX-ready edits change, so stale caches are not used
 
 # Arm PD gains OGBench writes into the compiled model (`ManipSpaceEnv.post_compilation`).
 ARM_KP = np.array([4500.0, 4500.0, 4500.0, 2000.0, 2000.0, 500.0])
@@ -45,10 +46,8 @@ _COLLISION_BITS = {
     "cube": (_WALL | _CUBE, _FLOOR | _GRIPPER | _CUBE),
     "left_pad": (_GRIPPER | _LEFT_PAD, _FLOOR),
     "right_pad": (_GRIPPER, _FLOOR | _LEFT_PAD),
-    "finger": (_GRIPPER, _FLOOR),
     "none": (0, 0),
 }
-_COLLIDING_FINGER_BODIES = ("follower", "spring_link")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -121,8 +120,6 @@ def _collision_role(model: mujoco.MjModel, geom: int) -> str:
         return "left_pad"
     if name in ("ur5e/robotiq/right_pad1", "ur5e/robotiq/right_pad2"):
         return "right_pad"
-    if any(body.endswith(part) for part in _COLLIDING_FINGER_BODIES):
-        return "finger"
     return "none"
 
 
@@ -133,25 +130,9 @@ def _mjx_ready(xml: str, assets: dict, reference: mujoco.MjModel) -> mujoco.MjMo
     for gid in range(reference.ngeom):
         if reference.geom_contype[gid] == 0 and reference.geom_conaffinity[gid] == 0:
             continue
-        name = reference.geom(gid).name
-        geom = geoms[name]
+        geom = geoms[reference.geom(gid).name]
         role = _collision_role(reference, gid)
-        if reference.geom_type[gid] == mujoco.mjtGeom.mjGEOM_MESH:
-            if role == "none":
-                geom.contype, geom.conaffinity = 0, 0
-                continue
-            mesh = reference.geom_dataid[gid]
-            start, count = reference.mesh_vertadr[mesh], reference.mesh_vertnum[mesh]
-            verts = reference.mesh_vert[start:start + count].astype(np.float64)
-            lo, hi = verts.min(0), verts.max(0)
-            rot = np.zeros(9)
-            mujoco.mju_quat2Mat(rot, reference.geom_quat[gid])
-            geom.type = mujoco.mjtGeom.mjGEOM_BOX
-            geom.meshname = ""
-            geom.size = (hi - lo) / 2
-            geom.pos = reference.geom_pos[gid] + rot.reshape(3, 3) @ ((hi + lo) / 2)
-            geom.quat = reference.geom_quat[gid]
-        elif role == "wall":
+        if role == "wall":
             # Inward-facing plane at the wall's inner face; the arena centre is (0.425, 0).
             pos = reference.geom_pos[gid].copy()
             half = reference.geom_size[gid]

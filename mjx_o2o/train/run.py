@@ -42,11 +42,6 @@ class Run:
         config.validate()
         self.env_name = envs.canonical_name(config.env_name)
         self.config = dataclasses.replace(config, env_name=self.env_name)
-        if config.preset is not None:
-            self.config = dataclasses.replace(self.config, **{
-                k: v for k, v in configs.preset_module(config.preset).RUN_OVERRIDES.items()
-                if getattr(config, k) == getattr(RunConfig(), k)})
-            self.config.validate()
         self.agent_config = configs.agent_config(config.agent, self.env_name, config.preset, agent_overrides)
         self.hparams = hparams
         self.labels = run_labels or [f"seed{s}" for s in self.config.seeds]

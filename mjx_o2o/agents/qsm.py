@@ -1,0 +1,164 @@
+"""Q-score matching with a DDPM loss, as QAM's QSM baseline (seed §4.5).
+
+The policy is a T-step DDPM ε-network ε(s, ã_t, t) with ã_t = √ᾱ_t a + √(1 − ᾱ_t) z. Its loss is
+    mean‖ε(s, ã_t, t) − (−η ∇_a Q̄(s, ã_t))‖² + α·mean‖ε(s, ã_t, t) − z‖²   (means over action dimensions).
+Sign: ε predicts the noise, i.e. ε ≈ −√(1 − ᾱ_t)·∇ log p_t, and the sampler *subtracts* ε, so aligning the score
+with +η∇Q means regressing ε on −η∇Q. The seed prints `ε − η∇Q`; with its own sampler that would descend Q, so
+we follow QAM's code (`−inv_temp · q_grad`). ∇_a Q̄ is the gradient of the *mean* of the target critic ensemble,
+taken at the noisy action ã_t (QAM: score matching needs the field at the point the network sees;
+`q_grad_at = "data"` takes it at the data action a instead, as the seed's text reads).
+The critic backs up min_i Q̄_i(s', a') with a' from the DDPM sampler (seed Algorithm 2). The noise schedule is
+the cosine schedule of Nichol & Dhariwal with s = 0.008 over T = `diffusion_steps` steps (the seed prints
+s = 0.08 and T = 1; the paper's s is 0.008 and t/T runs over the diffusion steps), or QAM's default 'vp'.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import ClassVar
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from mjx_o2o.agents.common import AgentState, aggregate, create_state, gradient_step
+from mjx_o2o.agents.networks import Ensemble, VectorField, polyak
+
+COSINE_OFFSET = 0.008
+MAX_BETA = 0.999
+
+
+@dataclasses.dataclass(frozen=True)
+class Config:
+    hidden_dims: tuple[int, ...]
+    lr: float
+    batch_size: int
+    discount: float
+    tau: float
+    inv_temp: float  # η: the score is matched to η∇_a Q
+    alpha: float  # weight of the plain DDPM (BC) loss
+    diffusion_steps: int  # T
+    beta_schedule: str  # 'cosine' (the seed's) or 'vp' (QAM's default)
+    q_grad_at: str  # 'noisy' (∇Q at ã_t, QAM) or 'data' (∇Q at a)
+    clip_sampler: bool  # clip each intermediate x_t to [−1, 1] while sampling
+    num_critics: int
+    q_agg: str  # critic backup over target Qs: 'min' as the seed
+    actor_layer_norm: bool
+    sweepable: ClassVar[tuple[str, ...]] = ("inv_temp", "alpha")
+
+
+@dataclasses.dataclass(frozen=True)
+class Schedule:
+    """Index t = 0..T; entry 0 is the clean data (β_0 = 0, ᾱ_0 = 1)."""
+
+    betas: jax.Array
+    alphas: jax.Array
+    alpha_bars: jax.Array
+    posterior_variances: jax.Array  # β̂_t = (1 − ᾱ_{t−1}) / (1 − ᾱ_t) · β_t
+
+
+def ddpm_schedule(name: str, num_steps: int) -> Schedule:
+    """β_1..β_T of the cosine (ᾱ_t = f(t)/f(0), f(t) = cos²((t/T + s)/(1 + s)·π/2)) or the VP schedule."""
+    if name == "cosine":
+        t = np.arange(num_steps + 1) / num_steps
+        f = np.cos((t + COSINE_OFFSET) / (1 + COSINE_OFFSET) * np.pi / 2) ** 2
+        alpha_bars = f / f[0]
+        betas = np.clip(1.0 - alpha_bars[1:] / alpha_bars[:-1], 0.0, MAX_BETA)
+    elif name == "vp":
+        t = np.arange(1, num_steps + 1)
+        beta_min, beta_max = 0.1, 10.0
+        betas = 1.0 - np.exp(-beta_min / num_steps - 0.5 * (beta_max - beta_min) * (2 * t - 1) / num_steps**2)
+    else:
+        raise ValueError(f"beta_schedule must be 'cosine' or 'vp', not {name!r}.")
+    betas = np.concatenate([[0.0], betas])
+    alphas = 1.0 - betas
+    alpha_bars = np.cumprod(alphas)
+    posterior = np.concatenate([[0.0], (1.0 - alpha_bars[:-1]) / (1.0 - alpha_bars[1:]) * betas[1:]])
+    return Schedule(*(jnp.asarray(x, jnp.float32) for x in (betas, alphas, alpha_bars, posterior)))
+
+
+def _networks(config: Config, action_dim: int):
+    return {"critic": Ensemble(config.hidden_dims, config.num_critics),
+            "eps": VectorField(config.hidden_dims, action_dim, config.actor_layer_norm)}
+
+
+def init(rng: jax.Array, obs_size: int, action_size: int, config: Config) -> AgentState:
+    ddpm_schedule(config.beta_schedule, config.diffusion_steps)  # validates the name
+    if config.q_grad_at not in ("noisy", "data"):
+        raise ValueError(f"q_grad_at must be 'noisy' or 'data', not {config.q_grad_at!r}.")
+    nets = _networks(config, action_size)
+    obs, act, t = jnp.zeros((1, obs_size)), jnp.zeros((1, action_size)), jnp.zeros((1, 1))
+    critic_rng, eps_rng = jax.random.split(rng)
+    params = {"critic": nets["critic"].init(critic_rng, obs, act), "eps": nets["eps"].init(eps_rng, obs, act, t)}
+    return create_state(config, params, target_keys=("critic",), action_size=action_size)
+
+
+def _eps(state: AgentState, eps_params, obs: jax.Array, x: jax.Array, t: jax.Array) -> jax.Array:
+    """ε(s, x_t, t), with the integer step t fed as t/T."""
+    eps_net = _networks(state.config, state.action_size)["eps"]
+    return eps_net.apply(eps_params, obs, x, t / state.config.diffusion_steps)
+
+
+def ddpm_sample(state: AgentState, eps_params, obs: jax.Array, rng: jax.Array) -> jax.Array:
+    """Seed Algorithm 2: x_T ~ N(0, I); x_{t−1} = (x_t − β_t/√(1 − ᾱ_t)·ε)/√α_t + √β̂_t·z, z = 0 at t = 1."""
+    config = state.config
+    schedule = ddpm_schedule(config.beta_schedule, config.diffusion_steps)
+    init_rng, step_rng = jax.random.split(rng)
+    shape = obs.shape[:-1] + (state.action_size,)
+
+    def step(x, inputs):
+        t, key = inputs
+        eps = _eps(state, eps_params, obs, x, jnp.full(shape[:-1] + (1,), t, jnp.float32))
+        mean = (x - schedule.betas[t] / jnp.sqrt(1.0 - schedule.alpha_bars[t]) * eps) / jnp.sqrt(schedule.alphas[t])
+        noise = jnp.where(t > 1, jax.random.normal(key, shape), 0.0)
+        x = mean + jnp.sqrt(schedule.posterior_variances[t]) * noise
+        return (jnp.clip(x, -1.0, 1.0) if config.clip_sampler else x), None
+
+    steps = jnp.arange(config.diffusion_steps, 0, -1)
+    actions, _ = jax.lax.scan(step, jax.random.normal(init_rng, shape),
+                              (steps, jax.random.split(step_rng, config.diffusion_steps)))
+    return jnp.clip(actions, -1.0, 1.0)
+
+
+def update(state: AgentState, batch: dict, rng: jax.Array) -> tuple[AgentState, dict]:
+    config = state.config
+    nets = _networks(config, state.action_size)
+    schedule = ddpm_schedule(config.beta_schedule, config.diffusion_steps)
+    next_rng, time_rng, noise_rng = jax.random.split(rng, 3)
+    obs, actions, next_obs = batch["observations"], batch["actions"], batch["next_observations"]
+
+    next_actions = ddpm_sample(state, state.params["eps"], next_obs, next_rng)
+    next_q = aggregate(nets["critic"].apply(state.target_params["critic"], next_obs, next_actions), config.q_agg)
+    target_q = jax.lax.stop_gradient(batch["rewards"] + config.discount * batch["masks"] * next_q)
+
+    t = jax.random.randint(time_rng, actions.shape[:-1] + (1,), 1, config.diffusion_steps + 1)
+    noise = jax.random.normal(noise_rng, actions.shape)
+    alpha_bar = schedule.alpha_bars[t]
+    noisy_actions = jnp.sqrt(alpha_bar) * actions + jnp.sqrt(1.0 - alpha_bar) * noise
+    grad_point = noisy_actions if config.q_grad_at == "noisy" else actions
+    target_q_sum = lambda a: aggregate(nets["critic"].apply(state.target_params["critic"], obs, a), "mean").sum()
+    q_grad = jax.grad(target_q_sum)(grad_point)
+    score_target = jax.lax.stop_gradient(-state.hparams["inv_temp"] * q_grad)
+
+    def loss_fn(params):
+        qs = nets["critic"].apply(params["critic"], obs, actions)
+        critic_loss = jnp.sum(jnp.mean((qs - target_q) ** 2, axis=-1))
+
+        eps = _eps(state, params["eps"], obs, noisy_actions, t.astype(jnp.float32))
+        qsm_loss = jnp.mean((eps - score_target) ** 2)
+        ddpm_loss = jnp.mean((eps - noise) ** 2)
+        actor_loss = qsm_loss + state.hparams["alpha"] * ddpm_loss
+        metrics = {"critic/loss": critic_loss, "critic/q_mean": qs.mean(), "critic/target_q": target_q.mean(),
+                   "actor/loss": actor_loss, "actor/qsm_loss": qsm_loss, "actor/ddpm_loss": ddpm_loss,
+                   "actor/q_grad_norm": jnp.linalg.norm(q_grad, axis=-1).mean()}
+        return critic_loss + actor_loss, metrics
+
+    state, metrics = gradient_step(state, loss_fn)
+    state = state.replace(target_params={"critic": polyak(state.target_params["critic"], state.params["critic"],
+                                                          config.tau)})
+    return state, metrics
+
+
+def act(state: AgentState, obs: jax.Array, rng: jax.Array, deterministic: bool = False) -> jax.Array:
+    """A DDPM sample in both modes: the sampler's noise is part of the policy QSM trains (as QAM acts)."""
+    return ddpm_sample(state, state.params["eps"], obs, rng)

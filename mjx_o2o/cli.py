@@ -1,0 +1,133 @@
+"""`mjx-o2o`: train (offline → online → eval), data generate. The course's flag names are accepted as aliases."""
+
+from __future__ import annotations
+
+import ast
+import sys
+from typing import Optional
+
+import typer
+
+app = typer.Typer(add_completion=False, no_args_is_help=False, pretty_exceptions_enable=False,
+                  help="Offline-to-online RL on OGBench-style MJX tasks, end to end on one accelerator.")
+data_app = typer.Typer(add_completion=False, help="Generate or inspect OGBench-format datasets.")
+app.add_typer(data_app, name="data")
+
+# Agent hyper-parameter flags of the course, and the agents they belong to.
+AGENT_FLAGS = {"alpha": ("sacbc", "fql", "qsm"), "expectile": ("ifql",), "inv_temp": ("qsm",),
+               "noise_scale": ("dsrl",)}
+
+
+def _parse_seeds(seed: Optional[int], seeds: Optional[str]) -> Optional[tuple[int, ...]]:
+    if seeds is not None:
+        try:
+            return tuple(int(s) for s in seeds.split(",") if s.strip())
+        except ValueError:
+            raise typer.BadParameter(f"--seeds takes comma-separated integers such as 0,1, not {seeds!r}.")
+    return None if seed is None else (seed,)
+
+
+def _parse_set(pairs: list[str]) -> dict:
+    """`--set hidden_dims=(256,256) --set lr=1e-4` → agent config overrides (Python literals)."""
+    values = {}
+    for pair in pairs:
+        key, sep, raw = pair.partition("=")
+        if not sep:
+            raise typer.BadParameter(f"--set takes key=value, not {pair!r}.")
+        try:
+            values[key.strip()] = ast.literal_eval(raw)
+        except (ValueError, SyntaxError):
+            values[key.strip()] = raw
+    return values
+
+
+@app.command()
+def train(
+    agent: str = typer.Option("fql", "--agent", "--base_config", "--base-config", help="sacbc, fql, ifql, dsrl, qsm"),
+    env: str = typer.Option("cube-single-play-singletask-task1-v0", "--env", "--env_name", "--env-name"),
+    seed: Optional[int] = typer.Option(None, "--seed"),
+    seeds: Optional[str] = typer.Option(None, "--seeds", help="comma-separated; run as one vmapped program"),
+    run_group: Optional[str] = typer.Option(None, "--run-group", "--run_group"),
+    run_name: Optional[str] = typer.Option(None, "--run-name", "--run_name"),
+    offline_steps: Optional[int] = typer.Option(None, "--offline-steps", "--offline_training_steps"),
+    online_steps: Optional[int] = typer.Option(None, "--online-steps", "--online_training_steps"),
+    log_interval: Optional[int] = typer.Option(None, "--log-interval", "--log_interval"),
+    eval_interval: Optional[int] = typer.Option(None, "--eval-interval", "--eval_interval"),
+    eval_episodes: Optional[int] = typer.Option(None, "--eval-episodes", "--num_eval_trajectories"),
+    eval_deterministic: Optional[bool] = typer.Option(None, "--eval-deterministic/--eval-stochastic"),
+    save_interval: Optional[int] = typer.Option(None, "--save-interval", "--save_interval"),
+    num_envs: Optional[int] = typer.Option(None, "--num-envs", "--num_envs"),
+    utd: Optional[int] = typer.Option(None, "--utd", help="updates per online env transition"),
+    buffer_capacity: Optional[int] = typer.Option(None, "--replay-buffer-capacity", "--replay_buffer_capacity"),
+    offline_data: Optional[int] = typer.Option(None, "--offline-data", "--offline_data"),
+    offline_ratio: Optional[float] = typer.Option(None, "--offline-ratio", "--offline_ratio"),
+    wsrl_steps: Optional[int] = typer.Option(None, "--wsrl-steps", "--wsrl_steps"),
+    alpha: Optional[float] = typer.Option(None, "--alpha"),
+    expectile: Optional[float] = typer.Option(None, "--expectile"),
+    inv_temp: Optional[float] = typer.Option(None, "--inv-temp", "--inv_temp"),
+    noise_scale: Optional[float] = typer.Option(None, "--noise-scale", "--noise_scale"),
+    agent_set: list[str] = typer.Option([], "--set", help="agent config override key=value (repeatable)"),
+    dataset_path: Optional[str] = typer.Option(None, "--dataset-path", "--dataset_path"),
+    preset: Optional[str] = typer.Option(None, "--preset", help="'test': CPU-scale nets and phases"),
+    exp_dir: Optional[str] = typer.Option(None, "--exp-dir"),
+    checkpoint_dir: Optional[str] = typer.Option(None, "--checkpoint-dir"),
+    resume: bool = typer.Option(False, "--resume", help="continue the run named --run-name from its checkpoint"),
+    progress: bool = typer.Option(True, "--progress/--no-progress"),
+):
+    """Run one experiment end to end: offline phase, online phase, evaluations, logs, plot, checkpoints."""
+    import configs
+    from mjx_o2o.train.run import train as run_train
+
+    agent_overrides = _parse_set(agent_set)
+    for name, value in (("alpha", alpha), ("expectile", expectile), ("inv_temp", inv_temp),
+                        ("noise_scale", noise_scale)):
+        if value is not None:
+            if agent not in AGENT_FLAGS[name]:
+                raise typer.BadParameter(f"--{name} applies to {', '.join(AGENT_FLAGS[name])}, not {agent}.")
+            agent_overrides[name] = value
+    config = configs.run_config(
+        preset=preset, env_name=env, agent=agent, seeds=_parse_seeds(seed, seeds), run_group=run_group,
+        run_name=run_name, offline_steps=offline_steps, online_steps=online_steps, log_interval=log_interval,
+        eval_interval=eval_interval, eval_episodes=eval_episodes, eval_deterministic=eval_deterministic,
+        save_interval=save_interval, num_envs=num_envs, utd=utd, buffer_capacity=buffer_capacity,
+        offline_data=offline_data, offline_ratio=offline_ratio, wsrl_steps=wsrl_steps, dataset_path=dataset_path,
+        exp_dir=exp_dir, checkpoint_dir=checkpoint_dir, resume=resume, progress=progress)
+    outputs = run_train(config, agent_overrides)
+    for run_dir, row in zip(outputs.run_dirs, outputs.final_eval):
+        typer.echo(f"{run_dir}: final success {float(row['eval/success_rate']):.3f}")
+    typer.echo(f"checkpoints: {outputs.checkpoint_dir}")
+
+
+@data_app.command("generate")
+def data_generate(
+    env: str = typer.Option(..., "--env", "--env_name", help="a dataset name (cube-single-play-v0) or env name"),
+    out: Optional[str] = typer.Option(None, "--out", help="directory (default $MJX_O2O_DATA)"),
+    seed: int = typer.Option(0, "--seed"),
+    num_episodes: Optional[int] = typer.Option(None, "--num-episodes"),
+    steps_per_episode: Optional[int] = typer.Option(None, "--steps-per-episode"),
+    overwrite: bool = typer.Option(False, "--overwrite"),
+):
+    """Write <dataset>.npz, <dataset>-val.npz and a manifest in OGBench's format."""
+    from mjx_o2o.data.datasets import data_dir
+    from mjx_o2o.data.generate import generate_dataset
+
+    paths = generate_dataset(env, out or data_dir(), seed=seed, num_episodes=num_episodes,
+                             steps_per_episode=steps_per_episode, overwrite=overwrite)
+    for path in paths:
+        typer.echo(str(path))
+
+
+def main() -> None:
+    """Console entry point: bad input ends with one line naming the problem, not a traceback."""
+    from mjx_o2o.checkpoint import CheckpointError
+    from mjx_o2o.data.datasets import DatasetError
+
+    try:
+        app()
+    except (ValueError, FileExistsError, DatasetError, CheckpointError, FloatingPointError) as err:
+        typer.echo(f"error: {err}", err=True)
+        sys.exit(2)
+
+
+if __name__ == "__main__":
+    main()
