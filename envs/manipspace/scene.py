@@ -25,8 +25,10 @@ has them.
 from __future__ import annotations
 
 import dataclasses
+import gzip
 import importlib.util
 import os
+import tempfile
 from pathlib import Path
 
 import mujoco
@@ -52,7 +54,7 @@ _COLLISION_BITS = {
 
 @dataclasses.dataclass(frozen=True)
 class SceneModels:
-    reference: mujoco.MjModel
+    reference: mujoco.MjModel | None  # None when loaded from the cache (no ogbench on this machine)
     mjx_ready: mujoco.MjModel
 
 
@@ -162,20 +164,32 @@ def _cache_dir() -> Path:
     return Path(os.environ.get("MJX_O2O_SCENE_CACHE", Path.home() / ".cache" / "mjx_o2o" / "scenes"))
 
 
-def _cache_paths(num_cubes: int) -> tuple[Path, Path]:
-    stem = f"cube{num_cubes}-mujoco{mujoco.__version__}-v{SCENE_VERSION}"
-    return _cache_dir() / f"{stem}-reference.mjb", _cache_dir() / f"{stem}-mjx.mjb"
+def _cache_path(num_cubes: int) -> Path:
+    return _cache_dir() / f"cube{num_cubes}-mujoco{mujoco.__version__}-v{SCENE_VERSION}-mjx.mjb.gz"
+
+
+def _save(model: mujoco.MjModel, path: Path) -> None:
+    with tempfile.TemporaryDirectory() as tmp:
+        raw = Path(tmp) / "model.mjb"
+        mujoco.mj_saveModel(model, str(raw), None)
+        path.write_bytes(gzip.compress(raw.read_bytes(), compresslevel=1))
+
+
+def _load(path: Path) -> mujoco.MjModel:
+    with tempfile.TemporaryDirectory() as tmp:
+        raw = Path(tmp) / "model.mjb"
+        raw.write_bytes(gzip.decompress(path.read_bytes()))
+        return mujoco.MjModel.from_binary_path(str(raw))
 
 
 def build_scene(num_cubes: int) -> SceneModels:
     """Compile OGBench's cube scene with `num_cubes` cubes, reference and MJX-ready (cached on disk)."""
     if num_cubes not in (1, 2):
         raise ValueError(f"cube scenes have 1 (cube-single) or 2 (cube-double) cubes, not {num_cubes}.")
-    ref_path, mjx_path = _cache_paths(num_cubes)
+    cache = _cache_path(num_cubes)
     if importlib.util.find_spec("ogbench") is None or importlib.util.find_spec("dm_control") is None:
-        if ref_path.exists() and mjx_path.exists():
-            return SceneModels(mujoco.MjModel.from_binary_path(str(ref_path)),
-                               mujoco.MjModel.from_binary_path(str(mjx_path)))
+        if cache.exists():
+            return SceneModels(None, _load(cache))
         _descriptions_dir()  # raises the install hint
         raise ImportError("Building the cube scene needs `dm_control` (a dependency of ogbench): "
                           "`pip install dm_control`.")
@@ -185,9 +199,9 @@ def build_scene(num_cubes: int) -> SceneModels:
     _set_ogbench_gains(reference)
     models = SceneModels(reference, _mjx_ready(xml, assets, reference))
     try:
-        ref_path.parent.mkdir(parents=True, exist_ok=True)
-        mujoco.mj_saveModel(models.reference, str(ref_path), None)
-        mujoco.mj_saveModel(models.mjx_ready, str(mjx_path), None)
+        cache.parent.mkdir(parents=True, exist_ok=True)
+        if not cache.exists():
+            _save(models.mjx_ready, cache)
     except OSError:
         pass  # a read-only home only costs a rebuild next time
     return models
