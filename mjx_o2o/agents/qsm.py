@@ -120,6 +120,13 @@ def ddpm_sample(state: AgentState, eps_params, obs: jax.Array, rng: jax.Array) -
     return jnp.clip(actions, -1.0, 1.0)
 
 
+def eps_target(state: AgentState, obs: jax.Array, actions: jax.Array) -> jax.Array:
+    """−η ∇_a mean_i Q̄_i(s, a): what ε regresses on, so that the sampler's step x − c·ε climbs Q."""
+    critic = _networks(state.config, state.action_size)["critic"]
+    q_sum = lambda a: aggregate(critic.apply(state.target_params["critic"], obs, a), "mean").sum()
+    return -state.hparams["inv_temp"] * jax.grad(q_sum)(actions)
+
+
 def update(state: AgentState, batch: dict, rng: jax.Array) -> tuple[AgentState, dict]:
     config = state.config
     nets = _networks(config, state.action_size)
@@ -135,22 +142,19 @@ def update(state: AgentState, batch: dict, rng: jax.Array) -> tuple[AgentState, 
     noise = jax.random.normal(noise_rng, actions.shape)
     alpha_bar = schedule.alpha_bars[t]
     noisy_actions = jnp.sqrt(alpha_bar) * actions + jnp.sqrt(1.0 - alpha_bar) * noise
-    grad_point = noisy_actions if config.q_grad_at == "noisy" else actions
-    target_q_sum = lambda a: aggregate(nets["critic"].apply(state.target_params["critic"], obs, a), "mean").sum()
-    q_grad = jax.grad(target_q_sum)(grad_point)
-    score_target = jax.lax.stop_gradient(-state.hparams["inv_temp"] * q_grad)
+    qsm_target = eps_target(state, obs, noisy_actions if config.q_grad_at == "noisy" else actions)
 
     def loss_fn(params):
         qs = nets["critic"].apply(params["critic"], obs, actions)
         critic_loss = jnp.sum(jnp.mean((qs - target_q) ** 2, axis=-1))
 
         eps = _eps(state, params["eps"], obs, noisy_actions, t.astype(jnp.float32))
-        qsm_loss = jnp.mean((eps - score_target) ** 2)
+        qsm_loss = jnp.mean((eps - qsm_target) ** 2)
         ddpm_loss = jnp.mean((eps - noise) ** 2)
         actor_loss = qsm_loss + state.hparams["alpha"] * ddpm_loss
         metrics = {"critic/loss": critic_loss, "critic/q_mean": qs.mean(), "critic/target_q": target_q.mean(),
                    "actor/loss": actor_loss, "actor/qsm_loss": qsm_loss, "actor/ddpm_loss": ddpm_loss,
-                   "actor/q_grad_norm": jnp.linalg.norm(q_grad, axis=-1).mean()}
+                   "actor/qsm_target_norm": jnp.linalg.norm(qsm_target, axis=-1).mean()}
         return critic_loss + actor_loss, metrics
 
     state, metrics = gradient_step(state, loss_fn)

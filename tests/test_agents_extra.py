@@ -1,0 +1,155 @@
+"""IFQL, DSRL and QSM on CPU: losses fall, acting is jit/vmap-able and bounded, each agent's special piece does what
+it says (best-of-N, DDPM schedule and sampler, DSRL's entropy target), and each learns the point-mass task."""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import configs
+import envs
+from mjx_o2o.agents import dsrl, get_agent, ifql, qsm
+from mjx_o2o.agents.common import aggregate
+from mjx_o2o.data.datasets import load_for_env
+from mjx_o2o.train.run import train
+
+AGENTS = ("ifql", "dsrl", "qsm")
+# Losses that must fall by a third on a fixed batch; the critic loss (chasing a moving TD target) need only fall.
+FALLING_LOSSES = {
+    "ifql": ("actor/bc_flow_loss", "value/loss"),
+    "dsrl": ("actor/bc_flow_loss", "latent_critic/loss"),
+    "qsm": ("actor/ddpm_loss", "actor/loss"),
+}
+
+
+@pytest.fixture(scope="module")
+def pointmass_batch() -> dict:
+    env = envs.make("pointmass")
+    dataset, _ = load_for_env("pointmass", env)
+    rows = np.random.default_rng(0).choice(len(dataset["observations"]), 64, replace=False)
+    return {k: jnp.asarray(v[rows], jnp.float32) for k, v in dataset.items() if k != "terminals"} | {
+        "terminals": jnp.asarray(dataset["terminals"][rows], jnp.float32)}
+
+
+def _config(name: str, **overrides):
+    return configs.agent_config(name, "pointmass", preset="test", overrides=overrides)
+
+
+def _init(name: str, batch: dict, seed: int = 0, **overrides):
+    return get_agent(name).init(jax.random.PRNGKey(seed), batch["observations"].shape[-1],
+                                batch["actions"].shape[-1], _config(name, **overrides))
+
+
+@pytest.mark.parametrize("name", AGENTS)
+def test_losses_fall_and_acting_vmaps_over_seeds(name, pointmass_batch):
+    """Two seeds' agents, vmapped as the trainer does: 300 updates on one fixed batch, then bounded actions."""
+    agent, config = get_agent(name), _config(name)
+    obs_size, action_size = pointmass_batch["observations"].shape[-1], pointmass_batch["actions"].shape[-1]
+    states = jax.vmap(lambda seed: agent.init(jax.random.PRNGKey(seed), obs_size, action_size, config))(
+        jnp.arange(2))
+
+    def train_steps(state, rng):
+        return jax.lax.scan(lambda s, key: agent.update(s, pointmass_batch, key), state, jax.random.split(rng, 300))
+
+    keys = jax.random.split(jax.random.PRNGKey(1), 2)
+    states, metrics = jax.jit(jax.vmap(train_steps))(states, keys)
+    for key, values in metrics.items():
+        assert np.isfinite(np.asarray(values)).all(), key
+    for key in FALLING_LOSSES[name] + ("critic/loss",):
+        first, last = metrics[key][:, :20].mean(axis=1), metrics[key][:, -20:].mean(axis=1)
+        factor = 1.0 if key == "critic/loss" else 0.7
+        assert bool(jnp.all(last < factor * first)), (key, first, last)
+
+    obs = jnp.broadcast_to(pointmass_batch["observations"][:16], (2, 16, obs_size))
+    for deterministic in (False, True):
+        actions = jax.jit(jax.vmap(lambda s, o, k: agent.act(s, o, k, deterministic)))(states, obs, keys)
+        assert actions.shape == (2, 16, action_size)
+        assert bool(jnp.all(jnp.abs(actions) <= 1.0))
+        assert not bool(jnp.allclose(actions[0], actions[1]))  # the seeds' agents differ
+
+
+def test_best_of_n_picks_the_argmax_of_min_q(pointmass_batch):
+    state = _init("ifql", pointmass_batch, num_samples=16)
+    obs, rng = pointmass_batch["observations"][:32], jax.random.PRNGKey(3)
+    candidates = ifql.candidate_actions(state, obs, rng)
+    assert candidates.shape == (32, 16, 2)
+    critic = ifql._networks(state.config, state.action_size)["critic"]
+    qs = critic.apply(state.params["critic"], jnp.repeat(obs[:, None], 16, axis=1), candidates)
+    expected = candidates[jnp.arange(32), jnp.argmax(qs.min(axis=0), axis=-1)]
+    np.testing.assert_array_equal(ifql.best_of_n(state, obs, candidates), expected)
+    np.testing.assert_array_equal(ifql.act(state, obs, rng), expected)
+
+    # The best candidate of one state wins wherever it sits in the set.
+    best = int(jnp.argmax(qs.min(axis=0)[0]))
+    for shift in range(0, 16, 5):
+        rolled = jnp.roll(candidates[:1], shift, axis=1)
+        np.testing.assert_array_equal(ifql.best_of_n(state, obs[:1], rolled)[0], candidates[0, best])
+
+
+def test_ddpm_cosine_schedule():
+    schedule = qsm.ddpm_schedule("cosine", 10)
+    alpha_bars = np.asarray(schedule.alpha_bars)
+    t = np.arange(11) / 10
+    f = np.cos((t + 0.008) / 1.008 * np.pi / 2) ** 2
+    np.testing.assert_allclose(alpha_bars[:10], (f / f[0])[:10], rtol=1e-4)  # β_T alone is clipped to 0.999
+    assert alpha_bars[0] == 1.0 and alpha_bars[-1] < 1e-3
+    assert np.all(np.diff(alpha_bars) < 0)
+    betas, posterior = np.asarray(schedule.betas), np.asarray(schedule.posterior_variances)
+    assert np.all((betas[1:] > 0) & (betas[1:] <= 0.999))
+    np.testing.assert_allclose(np.asarray(schedule.alphas), 1 - betas)
+    assert posterior[1] == 0.0 and np.all(posterior[1:] <= betas[1:] + 1e-7)
+
+
+def test_ddpm_vp_schedule_and_unknown_name():
+    alpha_bars = np.asarray(qsm.ddpm_schedule("vp", 10).alpha_bars)
+    assert alpha_bars[0] == 1.0 and alpha_bars[-1] < 0.01 and np.all(np.diff(alpha_bars) < 0)
+    with pytest.raises(ValueError, match="beta_schedule"):
+        qsm.ddpm_schedule("linear-ish", 10)
+
+
+@pytest.mark.parametrize("schedule", ("cosine", "vp"))
+def test_ddpm_sampler_recovers_a_point_mass(schedule, pointmass_batch, monkeypatch):
+    """With the exact ε of data concentrated at a₀, ε(x_t, t) = (x_t − √ᾱ_t a₀)/√(1 − ᾱ_t), Algorithm 2 lands on a₀."""
+    state = _init("qsm", pointmass_batch, beta_schedule=schedule, clip_sampler=False)
+    alpha_bars = qsm.ddpm_schedule(schedule, 10).alpha_bars
+    target = jnp.array([0.3, -0.6])
+
+    def exact_eps(state, params, obs, x, t):
+        alpha_bar = alpha_bars[t.astype(jnp.int32)]
+        return (x - jnp.sqrt(alpha_bar) * target) / jnp.sqrt(1.0 - alpha_bar)
+
+    monkeypatch.setattr(qsm, "_eps", exact_eps)
+    samples = qsm.ddpm_sample(state, None, pointmass_batch["observations"], jax.random.PRNGKey(4))
+    np.testing.assert_allclose(np.asarray(samples), np.broadcast_to(target, samples.shape), atol=1e-4)
+
+
+def test_qsm_eps_target_points_down_q(pointmass_batch):
+    """ε is regressed on −η∇Q̄, so the sampler's step x − c·ε moves actions up the critic."""
+    state = _init("qsm", pointmass_batch)
+    obs, actions = pointmass_batch["observations"], pointmass_batch["actions"]
+    eps_target = qsm.eps_target(state, obs, actions)
+    critic = qsm._networks(state.config, state.action_size)["critic"]
+    q = lambda a: aggregate(critic.apply(state.target_params["critic"], obs, a), "mean")
+    assert float(q(actions - 0.01 * eps_target).mean()) > float(q(actions).mean())
+
+
+def test_dsrl_target_entropy_follows_the_config(pointmass_batch):
+    assert _config("dsrl").target_entropy_scale == 0.5
+    assert dsrl.target_entropy(_init("dsrl", pointmass_batch)) == -0.5 * 2
+    assert dsrl.target_entropy(_init("dsrl", pointmass_batch, target_entropy_scale=1.0)) == -1.0 * 2
+
+
+# Offline only, 3000 updates of the test preset. FQL reaches 0.4-0.5 here; a policy that ignores the critic
+# (the noisy behaviour data cloned) or acts at random stays near 0.
+LEARNS_THRESHOLD = 0.25
+
+
+@pytest.mark.parametrize("name", AGENTS)
+def test_learns_pointmass_offline(name, tmp_path):
+    run_config = configs.run_config(preset="test", env_name="pointmass", agent=name, online_steps=0,
+                                    eval_interval=3_000, save_interval=3_000, exp_dir=str(tmp_path / "exp"),
+                                    checkpoint_dir=str(tmp_path / "ckpt"), progress=False)
+    outputs = train(run_config)
+    assert outputs.final_eval[0]["eval/success_rate"] >= LEARNS_THRESHOLD, outputs.final_eval
