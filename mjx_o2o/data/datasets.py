@@ -45,6 +45,9 @@ def read_npz(path: str | Path) -> dict[str, np.ndarray]:
     if raw["observations"].ndim != 2 or raw["actions"].ndim != 2:
         raise DatasetError(f"Dataset {path}: observations and actions must be 2-D, got "
                            f"{raw['observations'].shape} and {raw['actions'].shape}.")
+    for key in ("observations", "actions"):
+        if not np.isfinite(raw[key]).all():
+            raise DatasetError(f"Dataset {path}: {key} holds NaN or inf values; regenerate the file.")
     if not raw["terminals"][-1]:
         raise DatasetError(f"Dataset {path}: the last step is not marked terminal; the file is truncated.")
     return raw

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 from pathlib import Path
 
 import jax
@@ -57,7 +58,7 @@ def generate_dataset(env_name: str, out_dir: str | Path, seed: int = 0, num_epis
                                        (val_path, settings["val_episodes"], seed + 1_000_003)):
         arrays = collect(spec.env_name(1), episodes, steps_per_episode, split_seed, episodes_per_batch,
                          desc=f"generating {path.name}")
-        tmp = path.with_suffix(".tmp.npz")
+        tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp.npz")  # atomic, even with parallel writers
         np.savez_compressed(tmp, **arrays)
         tmp.replace(path)
     (out_dir / f"{spec.dataset_name}.manifest.json").write_text(json.dumps(settings, indent=2))

@@ -85,7 +85,8 @@ class Run:
                                   f"{differ}; resume with the original flags or start a new run.")
 
     # --- the run -------------------------------------------------------------------------------------------------
-    def run(self) -> RunOutputs:
+    def run(self, stop_after: int | None = None) -> RunOutputs:
+        """Run to the end, or return after the first checkpoint at or past step `stop_after` (a preemption)."""
         cfg, trainer = self.config, self.trainer
         checkpointer = Checkpointer(self.checkpoint_dir)
         states = trainer.init_states(cfg.seeds, self.hparams)
@@ -105,11 +106,18 @@ class Run:
         bar = tqdm(total=total, initial=step, disable=not cfg.progress, unit="step", dynamic_ncols=True)
         last_success = None
 
-        def save(states, bridged):
+        def save(states, bridged) -> bool:
+            """Checkpoint; True when the run should stop here (`stop_after` reached)."""
             t = time.perf_counter()
-            checkpointer.save(int(states.offline_step[0]) + int(states.online_step[0]), states,
-                              {"flags": self._flags(), "bridged": bridged})
+            saved_step = int(states.offline_step[0]) + int(states.online_step[0])
+            checkpointer.save(saved_step, states, {"flags": self._flags(), "bridged": bridged})
             timing["checkpoint_s"] += time.perf_counter() - t
+            return stop_after is not None and saved_step >= stop_after
+
+        def stopped() -> RunOutputs:
+            bar.close()
+            checkpointer.close()
+            return RunOutputs(self.run_dirs, self.checkpoint_dir, [], timing)
 
         def evaluate(states, phase):
             nonlocal last_success
@@ -156,13 +164,14 @@ class Run:
             bar.set_postfix(phase="offline", success=last_success, refresh=False)
             if step % cfg.eval_interval == 0 or step == cfg.offline_steps:
                 final_rows = evaluate(states, "offline")
-            if step % cfg.save_interval == 0 and step < cfg.offline_steps:
-                save(states, False)
+            if step % cfg.save_interval == 0 and step < cfg.offline_steps and save(states, False):
+                return stopped()
 
         if not bridged:
             states = trainer.seed_online_buffer(states, cfg.seeds)
             bridged = True
-            save(states, True)
+            if save(states, True):
+                return stopped()
 
         while int(states.online_step[0]) < cfg.online_steps:
             warmup = int(states.online_step[0]) < cfg.wsrl_steps
@@ -182,8 +191,9 @@ class Run:
             bar.set_postfix(phase="online", success=last_success, refresh=False)
             if online % cfg.eval_interval == 0 or online == cfg.online_steps:
                 final_rows = evaluate(states, "online")
-            if online % cfg.save_interval == 0 or online == cfg.online_steps:
-                save(states, True)
+            if (online % cfg.save_interval == 0 or online == cfg.online_steps) and save(states, True):
+                if online < cfg.online_steps:
+                    return stopped()
         bar.close()
         if final_rows is None:  # resumed a run that had already finished
             final_rows = [log.rows()[-1] for log in eval_logs]

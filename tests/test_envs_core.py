@@ -1,0 +1,102 @@
+"""Registry names, the point-mass env's OGBench semantics, and the training wrappers."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import envs
+from envs.base import wrap_for_eval, wrap_for_training
+from envs.pointmass import TASKS
+from envs.registry import canonical_name, parse
+
+
+@pytest.mark.parametrize("name, family, task", [
+    ("cube-single-play-singletask-task1-v0", "cube-single", 1),
+    ("cube-single-singletask-task3-v0", "cube-single", 3),
+    ("cube-double", "cube-double", 1),
+    ("cube-double-task5", "cube-double", 5),
+    ("antsoccer-arena-navigate-singletask-task2-v0", "antsoccer-arena", 2),
+    ("antsoccer-arena", "antsoccer-arena", 1),
+    ("pointmass-noisy-singletask-task4-v0", "pointmass", 4),
+])
+def test_names_resolve(name, family, task):
+    spec, task_id = parse(name)
+    assert (spec.family, task_id) == (family, task)
+    assert parse(canonical_name(name)) == (spec, task_id)
+
+
+@pytest.mark.parametrize("name", ["cube-triple", "cube-single-navigate-singletask-task1-v0", "", "antsoccer"])
+def test_unknown_names_list_valid_ones(name):
+    with pytest.raises(ValueError, match="Valid names: .*cube-single-play-singletask-task1-v0"):
+        parse(name)
+
+
+def test_task_out_of_range_names_the_range():
+    with pytest.raises(ValueError, match="tasks 1-5"):
+        parse("cube-single-task9")
+
+
+def test_pre_success_timing_and_termination(pointmass):
+    """Reward/success/done of step(a_t) describe s_t: an episode ends one step after the goal is reached."""
+    goal = np.asarray(TASKS[1][1])
+    qpos = jnp.stack([jnp.asarray(goal), jnp.asarray(goal) - 0.3])  # at the goal, and 0.3 short of it
+    states = jax.jit(jax.vmap(pointmass.reset_to))(jax.random.split(jax.random.PRNGKey(0), 2), qpos,
+                                                   jnp.zeros((2, 2)))
+    np.testing.assert_array_equal(states.metrics["success"], [1.0, 0.0])
+    step = jax.jit(jax.vmap(pointmass.step))
+    stepped = step(states, jnp.stack([-jnp.ones(2), jnp.ones(2)]))  # leave the goal / move toward it
+    np.testing.assert_array_equal(stepped.reward, [0.0, -1.0])  # computed from the state before the action
+    np.testing.assert_array_equal(stepped.done, [1.0, 0.0])
+    np.testing.assert_array_equal(stepped.metrics["success"], [1.0, 0.0])
+
+
+def test_observation_is_qpos_qvel_and_reset_distribution(pointmass):
+    states = jax.jit(jax.vmap(pointmass.reset))(jax.random.split(jax.random.PRNGKey(1), 512))
+    np.testing.assert_array_equal(states.obs, jnp.concatenate([states.data.qpos, states.data.qvel], -1))
+    start = np.asarray(TASKS[1][0])
+    offsets = np.asarray(states.data.qpos) - start
+    assert np.abs(offsets).max() <= 0.1 + 1e-6
+    assert np.abs(offsets.mean(0)).max() < 0.01 and np.allclose(offsets.std(0), 0.1 / np.sqrt(3), atol=0.01)
+
+
+def test_auto_reset_samples_fresh_states_and_keeps_final_obs(pointmass):
+    """Finished envs restart from new reset samples (not their first state); info['final_obs'] keeps s_T."""
+    env = wrap_for_training(pointmass, episode_length=5)
+    state = jax.jit(env.reset)(jax.random.split(jax.random.PRNGKey(2), 8))
+    first_obs = np.asarray(state.obs)
+    step = jax.jit(env.step)
+    for t in range(5):
+        before = state
+        state = step(state, jnp.ones((8, 2)))
+    assert np.all(np.asarray(state.done) == 1.0) and np.all(np.asarray(state.info["truncation"]) == 1.0)
+    assert np.all(np.asarray(state.info["steps"]) == 0)  # restarted
+    expected_final = np.asarray(step(before, jnp.ones((8, 2))).info["final_obs"])
+    np.testing.assert_allclose(state.info["final_obs"], expected_final)
+    assert not np.allclose(state.obs, first_obs)  # a fresh sample, not the first state again
+    assert np.abs(np.asarray(state.obs)[:, :2] - np.asarray(TASKS[1][0])).max() <= 0.1 + 1e-6
+
+
+def test_brax_acting_unrolls_our_env(pointmass):
+    """Brax's training-side rollout (`acting.generate_unroll`) runs on our wrapped env unchanged.
+
+    Brax 0.14.2's PPO/SAC trainers themselves call `jax.device_put_replicated`, which JAX >= 0.10 removed, so
+    they cannot run with any JAX this project supports; their rollout machinery can."""
+    from brax.training import acting
+
+    env = wrap_for_training(pointmass, episode_length=10)
+    state = env.reset(jax.random.split(jax.random.PRNGKey(4), 4))
+    policy = lambda obs, key: (jnp.ones(obs.shape[:-1] + (2,)), {})
+    unroll = jax.jit(lambda s, k: acting.generate_unroll(env, s, policy, k, unroll_length=12))
+    final_state, transitions = unroll(state, jax.random.PRNGKey(5))
+    assert transitions.observation.shape == (12, 4, 4)
+    assert np.asarray(transitions.discount).min() == 0.0  # the 10-step limit ended every episode once
+    assert np.all(np.asarray(final_state.info["steps"]) == 2)
+
+
+def test_eval_wrapper_has_no_auto_reset(pointmass):
+    env = wrap_for_eval(pointmass, episode_length=3)
+    state = jax.jit(env.reset)(jax.random.split(jax.random.PRNGKey(3), 2))
+    for _ in range(4):
+        state = jax.jit(env.step)(state, jnp.zeros((2, 2)))
+    assert np.all(np.asarray(state.info["steps"]) == 4)
