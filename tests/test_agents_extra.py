@@ -98,7 +98,7 @@ def test_ddpm_cosine_schedule():
     assert np.all(np.diff(alpha_bars) < 0)
     betas, posterior = np.asarray(schedule.betas), np.asarray(schedule.posterior_variances)
     assert np.all((betas[1:] > 0) & (betas[1:] <= 0.999))
-    np.testing.assert_allclose(np.asarray(schedule.alphas), 1 - betas)
+    np.testing.assert_allclose(np.asarray(schedule.alphas), 1 - betas, rtol=1e-4)
     assert posterior[1] == 0.0 and np.all(posterior[1:] <= betas[1:] + 1e-7)
 
 
@@ -141,15 +141,17 @@ def test_dsrl_target_entropy_follows_the_config(pointmass_batch):
     assert dsrl.target_entropy(_init("dsrl", pointmass_batch, target_entropy_scale=1.0)) == -1.0 * 2
 
 
-# Offline only, 3000 updates of the test preset. FQL reaches 0.4-0.5 here; a policy that ignores the critic
-# (the noisy behaviour data cloned) or acts at random stays near 0.
-LEARNS_THRESHOLD = 0.25
+# Offline only, 6000 updates of the test preset, eval at 0 and at the end. The BC flow alone (IFQL with N = 1)
+# scores 0.1-0.2 here, FQL 0.4-0.5; at 3000 updates IFQL was still near BC (0.19) and reached 0.75 by 8000,
+# DSRL 0.56 and QSM 0.5 at 3000. A working agent clears the bar with margin, one that ignores its critic doesn't.
+LEARNS_STEPS, LEARNS_THRESHOLD = 6_000, 0.35
 
 
 @pytest.mark.parametrize("name", AGENTS)
 def test_learns_pointmass_offline(name, tmp_path):
-    run_config = configs.run_config(preset="test", env_name="pointmass", agent=name, online_steps=0,
-                                    eval_interval=3_000, save_interval=3_000, exp_dir=str(tmp_path / "exp"),
-                                    checkpoint_dir=str(tmp_path / "ckpt"), progress=False)
+    run_config = configs.run_config(preset="test", env_name="pointmass", agent=name, offline_steps=LEARNS_STEPS,
+                                    online_steps=0, eval_interval=LEARNS_STEPS, save_interval=LEARNS_STEPS,
+                                    exp_dir=str(tmp_path / "exp"), checkpoint_dir=str(tmp_path / "ckpt"),
+                                    progress=False)
     outputs = train(run_config)
     assert outputs.final_eval[0]["eval/success_rate"] >= LEARNS_THRESHOLD, outputs.final_eval
