@@ -25,6 +25,9 @@ import numpy as np
 from mujoco import mjx
 
 from envs.base import Env, State, physics_steps
+from envs.locomotion.mjx_fixes import install_plane_capsule_fix
+
+install_plane_capsule_fix()
 
 MAZE_UNIT = 4.0  # side of one arena cell (OGBench's maze_unit)
 MAZE_OFFSET = 4.0  # world xy of cell (0, 0) is (-4, -4)
