@@ -116,7 +116,8 @@ def test_reset_distribution_matches_cpu_env(single):
     assert np.all(pinch >= ARM_SAMPLING_BOUNDS[0] - 1e-3) and np.all(pinch <= ARM_SAMPLING_BOUNDS[1] + 1e-3)
     cpu_pinch = cpu_obs[:, 12:15] / 10 + np.array([0.425, 0, 0])
     # Uniform box: means agree within ~4 standard errors of the 64 CPU samples.
-    np.testing.assert_allclose(pinch.mean(0), cpu_pinch.mean(0), atol=4 * (ARM_SAMPLING_BOUNDS[1] - ARM_SAMPLING_BOUNDS[0]) / np.sqrt(12 * 64))
+    tolerance = 4 * (ARM_SAMPLING_BOUNDS[1] - ARM_SAMPLING_BOUNDS[0]) / np.sqrt(12 * 64)
+    assert np.all(np.abs(pinch.mean(0) - cpu_pinch.mean(0)) <= tolerance), (pinch.mean(0), cpu_pinch.mean(0))
     cube_offset = qpos[:, 14:16] - env.init_xyzs[0, :2]
     assert np.all(np.abs(cube_offset) <= 0.01 + 1e-6) and np.abs(cube_offset).max() > 0.008
     np.testing.assert_allclose(qpos[:, 16], 0.02, atol=1e-6)
@@ -126,7 +127,8 @@ def test_reset_distribution_matches_cpu_env(single):
         assert np.abs(yaw_cos_sin.mean(0)).max() < 0.15
     np.testing.assert_array_equal(obs[:, 17:19], 0.0)  # gripper open, no contact, as OGBench
     np.testing.assert_array_equal(cpu_obs[:, 17:19], 0.0)
-    np.testing.assert_array_equal(obs[:, 6:12], cpu_obs[:, 6:12])
+    np.testing.assert_array_equal(obs[:, 6:12], 0.0)  # joint velocities zero, as the CPU env's
+    np.testing.assert_array_equal(cpu_obs[:, 6:12], 0.0)
 
 
 def test_step_matches_cpu_env_and_uses_pre_timing(single, play):

@@ -143,7 +143,7 @@ class CubeEnv(Env):
         pinch_mat = data.site_xmat[self.pinch_site_id]
         pinch_yaw = jnp.arctan2(pinch_mat[1, 0], pinch_mat[0, 0])
         opening = jnp.clip(data.qpos[self.gripper_opening_qpos_id] / 0.8, 0.0, 1.0)
-        contact = jnp.clip(jnp.linalg.norm(data.cfrc_ext[self.pad_body_id]) / 50.0, 0.0, 1.0)
+        contact = jnp.clip(jnp.linalg.norm(data._impl.cfrc_ext[self.pad_body_id]) / 50.0, 0.0, 1.0)
         parts = [data.qpos[self.arm_qpos_ids], data.qvel[self.arm_qvel_ids],
                  (data.site_xpos[self.pinch_site_id] - center) * XYZ_SCALE,
                  jnp.stack([jnp.cos(pinch_yaw), jnp.sin(pinch_yaw), opening * GRIPPER_SCALE, contact])]
