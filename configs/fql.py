@@ -18,5 +18,5 @@ TASK_OVERRIDES = {
     "cube-single": dict(alpha=300.0),
     "cube-double": dict(alpha=300.0),
     "antsoccer-arena": dict(alpha=10.0, discount=0.995),
-    "pointmass": dict(alpha=10.0),
+    "pointmass": dict(alpha=3.0),
 }

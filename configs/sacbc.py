@@ -18,5 +18,5 @@ TASK_OVERRIDES = {
     "cube-single": dict(alpha=100.0),
     "cube-double": dict(alpha=100.0),
     "antsoccer-arena": dict(alpha=30.0, discount=0.995),
-    "pointmass": dict(alpha=10.0),
+    "pointmass": dict(alpha=3.0),
 }

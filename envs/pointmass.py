@@ -34,16 +34,16 @@ _XML = """
 </mujoco>
 """
 
-# Task i: start region centre and goal (xy). Distances 1.1-1.7, so a random policy rarely succeeds.
+# Task i: start box (low, high) and goal (xy). Starts spread over a wide box, so no constant action solves a
+# task: the policy has to steer toward the goal from where it starts.
 TASKS = {
-    1: ((-0.6, -0.6), (0.6, 0.6)),
-    2: ((0.6, -0.6), (-0.6, 0.6)),
-    3: ((-0.8, 0.0), (0.8, 0.0)),
-    4: ((0.0, -0.8), (0.0, 0.8)),
-    5: ((0.7, 0.7), (-0.5, -0.7)),
+    1: ((-1.0, -1.0), (-0.4, 1.0), (0.6, 0.4)),
+    2: ((0.4, -1.0), (1.0, 1.0), (-0.6, -0.4)),
+    3: ((-1.0, -1.0), (1.0, -0.4), (0.4, 0.6)),
+    4: ((-1.0, 0.4), (1.0, 1.0), (-0.4, -0.6)),
+    5: ((-0.3, -0.3), (0.3, 0.3), (0.8, -0.8)),
 }
 GOAL_TOLERANCE = 0.1
-RESET_NOISE = 0.1  # start position uniform in ± this box around the task's start centre
 ARENA = 1.0  # waypoints of the collector lie in [-ARENA, ARENA]^2
 
 
@@ -57,8 +57,8 @@ class PointMassEnv(Env):
         self.task_id = task_id
         self.mj_model = mujoco.MjModel.from_xml_string(_XML)
         self.mjx_model = mjx.put_model(self.mj_model)
-        start, goal = TASKS[task_id]
-        self._start = jnp.asarray(start, jnp.float32)
+        low, high, goal = TASKS[task_id]
+        self._start_low, self._start_high = jnp.asarray(low, jnp.float32), jnp.asarray(high, jnp.float32)
         self.goal = jnp.asarray(goal, jnp.float32)
 
     @property
@@ -86,7 +86,7 @@ class PointMassEnv(Env):
 
     def reset(self, rng: jax.Array) -> State:
         rng, pos_rng = jax.random.split(rng)
-        qpos = self._start + jax.random.uniform(pos_rng, (2,), minval=-RESET_NOISE, maxval=RESET_NOISE)
+        qpos = jax.random.uniform(pos_rng, (2,), minval=self._start_low, maxval=self._start_high)
         return self.reset_to(rng, qpos, jnp.zeros(2))
 
     def step(self, state: State, action: jax.Array) -> State:

@@ -41,7 +41,7 @@ def test_compact_format_marks_valids_and_two_terminals():
 
 def test_relabel_uses_env_success_on_each_state(pointmass):
     raw = _episodes()
-    raw["qpos"][2] = [0.6, 0.6]  # task 1's goal
+    raw["qpos"][2] = [0.6, 0.4]  # task 1's goal
     data = relabel(to_transitions(raw), pointmass)
     expected_success = np.zeros(12)
     expected_success[2] = 1

@@ -39,7 +39,7 @@ def test_task_out_of_range_names_the_range():
 
 def test_pre_success_timing_and_termination(pointmass):
     """Reward/success/done of step(a_t) describe s_t: an episode ends one step after the goal is reached."""
-    goal = np.asarray(TASKS[1][1])
+    goal = np.asarray(TASKS[1][2])
     qpos = jnp.stack([jnp.asarray(goal), jnp.asarray(goal) - 0.3])  # at the goal, and 0.3 short of it
     states = jax.jit(jax.vmap(pointmass.reset_to))(jax.random.split(jax.random.PRNGKey(0), 2), qpos,
                                                    jnp.zeros((2, 2)))
@@ -54,10 +54,11 @@ def test_pre_success_timing_and_termination(pointmass):
 def test_observation_is_qpos_qvel_and_reset_distribution(pointmass):
     states = jax.jit(jax.vmap(pointmass.reset))(jax.random.split(jax.random.PRNGKey(1), 512))
     np.testing.assert_array_equal(states.obs, jnp.concatenate([states.data.qpos, states.data.qvel], -1))
-    start = np.asarray(TASKS[1][0])
-    offsets = np.asarray(states.data.qpos) - start
-    assert np.abs(offsets).max() <= 0.1 + 1e-6
-    assert np.abs(offsets.mean(0)).max() < 0.01 and np.allclose(offsets.std(0), 0.1 / np.sqrt(3), atol=0.01)
+    low, high, _ = (np.asarray(v) for v in TASKS[1])
+    qpos = np.asarray(states.data.qpos)
+    assert np.all(qpos >= low - 1e-6) and np.all(qpos <= high + 1e-6)
+    np.testing.assert_allclose(qpos.mean(0), (low + high) / 2, atol=0.05)
+    np.testing.assert_allclose(qpos.std(0), (high - low) / np.sqrt(12), rtol=0.1)
 
 
 def test_auto_reset_samples_fresh_states_and_keeps_final_obs(pointmass):
@@ -74,7 +75,8 @@ def test_auto_reset_samples_fresh_states_and_keeps_final_obs(pointmass):
     expected_final = np.asarray(step(before, jnp.ones((8, 2))).info["final_obs"])
     np.testing.assert_allclose(state.info["final_obs"], expected_final)
     assert not np.allclose(state.obs, first_obs)  # a fresh sample, not the first state again
-    assert np.abs(np.asarray(state.obs)[:, :2] - np.asarray(TASKS[1][0])).max() <= 0.1 + 1e-6
+    low, high, _ = (np.asarray(v) for v in TASKS[1])
+    assert np.all(np.asarray(state.obs)[:, :2] >= low - 1e-6) and np.all(np.asarray(state.obs)[:, :2] <= high + 1e-6)
 
 
 def test_brax_acting_unrolls_our_env(pointmass):

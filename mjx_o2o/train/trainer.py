@@ -33,6 +33,19 @@ def retained_count(config: RunConfig, dataset_size: int) -> int:
     return dataset_size if config.offline_data == -1 else min(config.offline_data, dataset_size)
 
 
+def offline_updates(agent: ModuleType, agent_state: AgentState, rng: jax.Array, data: replay.ReplayBuffer,
+                    batch_size: int, num_updates: int):
+    """`num_updates` agent updates on uniform batches of `data`, as one `lax.scan` (the offline phase's body)."""
+
+    def body(carry, _):
+        agent_state, rng = carry
+        rng, sample_rng, update_rng = jax.random.split(rng, 3)
+        agent_state, metrics = agent.update(agent_state, replay.sample(data, sample_rng, batch_size), update_rng)
+        return (agent_state, rng), metrics
+
+    return jax.lax.scan(body, (agent_state, rng), None, length=num_updates)
+
+
 class Trainer:
     """Builds and compiles the chunk functions for one config; `states` etc. carry a leading run axis."""
 
@@ -93,13 +106,10 @@ class Trainer:
 
     # --- compiled bodies (one run; vmapped above) --------------------------------------------------------------
     def _offline_chunk(self, run: RunState, offline_buffer: replay.ReplayBuffer):
-        def body(run, _):
-            rng, sample_rng, update_rng = jax.random.split(run.rng, 3)
-            batch = replay.sample(offline_buffer, sample_rng, self.batch_size)
-            agent_state, metrics = self.agent.update(run.agent, batch, update_rng)
-            return run.replace(agent=agent_state, rng=rng, offline_step=run.offline_step + 1), metrics
-
-        return jax.lax.scan(body, run, None, length=self.config.log_interval)
+        (agent_state, rng), metrics = offline_updates(self.agent, run.agent, run.rng, offline_buffer,
+                                                      self.batch_size, self.config.log_interval)
+        run = run.replace(agent=agent_state, rng=rng, offline_step=run.offline_step + self.config.log_interval)
+        return run, metrics
 
     def _online_batch(self, online: replay.ReplayBuffer, offline: replay.ReplayBuffer, rng: jax.Array) -> dict:
         if self.config.offline_ratio > 0:

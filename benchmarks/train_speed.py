@@ -1,0 +1,164 @@
+"""Time the trainer on one device: offline FQL updates/s (cube-double shapes) as the run executes them (scanned)
+against the FQL reference's way (one jitted update per Python-loop step, host-sampled numpy batch), for 1 and 8
+vmapped runs; and online env-steps/s + updates/s on the point-mass env for several num_envs.
+
+    python benchmarks/train_speed.py [--quick] [--out benchmarks/results]
+
+Writes `train-speed-<card>.json` with card, date, versions, command and every number.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import json
+import platform
+import sys
+import time
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+import configs  # noqa: E402
+import envs  # noqa: E402
+from mjx_o2o.agents import get_agent  # noqa: E402
+from mjx_o2o.data import buffer as replay  # noqa: E402
+from mjx_o2o.data.datasets import relabel, to_transitions  # noqa: E402
+from mjx_o2o.train.trainer import Trainer, offline_updates  # noqa: E402
+
+CUBE_DOUBLE = dict(obs_size=37, action_size=5, hidden_dims=(512, 512, 512, 512), batch_size=256, alpha=300.0)
+
+
+def synthetic_data(obs_size: int, action_size: int, size: int, seed: int = 0) -> dict[str, np.ndarray]:
+    """Random transitions of the right shapes: update cost does not depend on the values."""
+    rng = np.random.default_rng(seed)
+    return {"observations": rng.normal(size=(size, obs_size)).astype(np.float32),
+            "actions": rng.uniform(-1, 1, size=(size, action_size)).astype(np.float32),
+            "rewards": -(rng.random(size) > 0.1).astype(np.float32),
+            "next_observations": rng.normal(size=(size, obs_size)).astype(np.float32),
+            "masks": np.ones(size, np.float32), "terminals": np.zeros(size, np.float32)}
+
+
+def timed(fn, *args, repeats: int):
+    """(compile seconds, best-of-`repeats` seconds per call) of a jitted function."""
+    t = time.perf_counter()
+    compiled = fn.lower(*args).compile()
+    compile_s = time.perf_counter() - t
+    jax.block_until_ready(compiled(*args))
+    best = float("inf")
+    for _ in range(repeats):
+        t = time.perf_counter()
+        jax.block_until_ready(compiled(*args))
+        best = min(best, time.perf_counter() - t)
+    return compile_s, best
+
+
+def bench_offline_scanned(num_runs: int, updates: int, dataset_size: int, repeats: int) -> dict:
+    agent = get_agent("fql")
+    config = configs.agent_config("fql", "cube-double", overrides={
+        "hidden_dims": CUBE_DOUBLE["hidden_dims"], "batch_size": CUBE_DOUBLE["batch_size"], "alpha": 300.0})
+    data = replay.from_arrays(synthetic_data(CUBE_DOUBLE["obs_size"], CUBE_DOUBLE["action_size"], dataset_size))
+    keys = jax.random.split(jax.random.PRNGKey(0), num_runs)
+    states = jax.vmap(lambda k: agent.init(k, CUBE_DOUBLE["obs_size"], CUBE_DOUBLE["action_size"], config))(keys)
+    chunk = jax.jit(jax.vmap(lambda s, r, d: offline_updates(agent, s, r, d, config.batch_size, updates),
+                             in_axes=(0, 0, None)))
+    compile_s, seconds = timed(chunk, states, keys, data, repeats=repeats)
+    return {"mode": "scanned", "runs": num_runs, "updates_per_call": updates, "compile_s": round(compile_s, 2),
+            "updates_per_s_per_run": round(updates / seconds, 1),
+            "updates_per_s_total": round(num_runs * updates / seconds, 1)}
+
+
+def bench_offline_loop(num_runs: int, steps: int, dataset_size: int) -> dict:
+    """The reference FQL's driving: Python loop, numpy batch sampled on the host, one jitted update per step."""
+    agent = get_agent("fql")
+    config = configs.agent_config("fql", "cube-double", overrides={
+        "hidden_dims": CUBE_DOUBLE["hidden_dims"], "batch_size": CUBE_DOUBLE["batch_size"], "alpha": 300.0})
+    data = synthetic_data(CUBE_DOUBLE["obs_size"], CUBE_DOUBLE["action_size"], dataset_size)
+    keys = jax.random.split(jax.random.PRNGKey(0), num_runs)
+    init = lambda k: agent.init(k, CUBE_DOUBLE["obs_size"], CUBE_DOUBLE["action_size"], config)
+    states = jax.vmap(init)(keys) if num_runs > 1 else init(keys[0])
+    update = jax.jit(jax.vmap(agent.update) if num_runs > 1 else agent.update)
+    host_rng = np.random.default_rng(0)
+
+    def sample():
+        rows = host_rng.integers(0, dataset_size, size=(num_runs, config.batch_size) if num_runs > 1
+                                 else config.batch_size)
+        return {k: v[rows] for k, v in data.items()}
+
+    key_shape = (steps + 1, num_runs, 2) if num_runs > 1 else (steps + 1, 2)
+    step_keys = np.asarray(jax.random.split(jax.random.PRNGKey(1), (steps + 1) * num_runs)).reshape(key_shape)
+    t = time.perf_counter()
+    states, _ = update(states, sample(), step_keys[-1])
+    jax.block_until_ready(states)
+    compile_s = time.perf_counter() - t
+    t = time.perf_counter()
+    for step in range(steps):
+        states, metrics = update(states, sample(), step_keys[step])
+    jax.block_until_ready(states)
+    seconds = time.perf_counter() - t
+    return {"mode": "python-loop", "runs": num_runs, "steps": steps, "compile_s": round(compile_s, 2),
+            "updates_per_s_per_run": round(steps / seconds, 1),
+            "updates_per_s_total": round(num_runs * steps / seconds, 1)}
+
+
+def bench_online(num_envs: int, num_runs: int, iterations: int, repeats: int) -> dict:
+    env = envs.make("pointmass")
+    from envs.pointmass import collect_dataset
+
+    dataset = relabel(to_transitions(collect_dataset(env, jax.random.PRNGKey(0), 20, 201)), env)
+    run_config = configs.run_config(env_name="pointmass", agent="fql", num_envs=num_envs,
+                                    log_interval=num_envs * iterations, offline_steps=0,
+                                    online_steps=num_envs * iterations, eval_interval=num_envs * iterations,
+                                    save_interval=num_envs * iterations, buffer_capacity=1_000_000)
+    agent_config = configs.agent_config("fql", "pointmass")
+    trainer = Trainer(run_config, get_agent("fql"), agent_config, env, dataset)
+    states = trainer.init_states(list(range(num_runs)))
+    compile_s, seconds = timed(trainer.online_chunk, states, trainer.offline_buffer, repeats=repeats)
+    env_steps = num_envs * iterations
+    return {"env": "pointmass", "agent": "fql 4x512", "num_envs": num_envs, "runs": num_runs,
+            "utd": run_config.utd, "compile_s": round(compile_s, 2),
+            "env_steps_per_s_per_run": round(env_steps / seconds, 1),
+            "env_steps_per_s_total": round(num_runs * env_steps / seconds, 1),
+            "updates_per_s_total": round(num_runs * env_steps * run_config.utd / seconds, 1)}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--quick", action="store_true", help="tiny sizes, to check the script on a CPU")
+    parser.add_argument("--out", default=str(Path(__file__).parent / "results"))
+    args = parser.parse_args()
+    quick = args.quick
+    dataset_size = 10_000 if quick else 1_000_000
+    updates, loop_steps, repeats = (20, 20, 1) if quick else (2000, 1000, 3)
+    results = {"offline_fql_cube_double": [], "online_fql_pointmass": []}
+    for runs in (1, 8):
+        results["offline_fql_cube_double"].append(bench_offline_scanned(runs, updates, dataset_size, repeats))
+        results["offline_fql_cube_double"].append(bench_offline_loop(runs, loop_steps, dataset_size))
+        print(json.dumps(results["offline_fql_cube_double"][-2:]), flush=True)
+    for num_envs, iterations in ((1, 20 if quick else 500), (256, 2 if quick else 20)):
+        for runs in (1, 8):
+            results["online_fql_pointmass"].append(bench_online(num_envs, runs, iterations, repeats))
+            print(json.dumps(results["online_fql_pointmass"][-1]), flush=True)
+    for runs in (1, 8):
+        scanned = next(r for r in results["offline_fql_cube_double"] if r["mode"] == "scanned" and r["runs"] == runs)
+        loop_1 = next(r for r in results["offline_fql_cube_double"] if r["mode"] == "python-loop" and r["runs"] == 1)
+        results[f"speedup_vs_loop_{runs}_runs_total"] = round(
+            scanned["updates_per_s_total"] / loop_1["updates_per_s_total"], 2)
+    card = jax.devices()[0].device_kind
+    record = {"card": card, "backend": jax.default_backend(), "date": datetime.date.today().isoformat(),
+              "command": " ".join(["python"] + sys.argv), "quick": quick,
+              "versions": {"jax": jax.__version__, "python": platform.python_version()}, "results": results}
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    slug = "".join(c if c.isalnum() else "-" for c in card.lower()).strip("-")
+    path = out / f"train-speed-{slug}{'-quick' if quick else ''}.json"
+    path.write_text(json.dumps(record, indent=2))
+    print(path)
+
+
+if __name__ == "__main__":
+    main()

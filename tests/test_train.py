@@ -1,0 +1,156 @@
+"""End-to-end runs on the point-mass env: learning, the online phase, O2O options, resume, and bad input."""
+
+import csv
+import json
+import shutil
+
+import jax
+import numpy as np
+import pytest
+
+import configs
+from mjx_o2o.checkpoint import Checkpointer, CheckpointError
+from mjx_o2o.train.run import Run, train
+
+
+def _config(tmp_path, **given):
+    values = dict(preset="test", env_name="pointmass", exp_dir=str(tmp_path / "exp"),
+                  checkpoint_dir=str(tmp_path / "ckpt"), progress=False)
+    values.update(given)
+    return configs.run_config(**values)
+
+
+def _eval_rows(run_dir):
+    with open(run_dir / "eval.csv") as f:
+        return list(csv.DictReader(f))
+
+
+def _final_state(run: Run):
+    """The latest checkpoint of a finished run, restored into a fresh state of its config."""
+    like = run.trainer.init_states(run.config.seeds)
+    return Checkpointer(run.checkpoint_dir).restore(like)[0]
+
+
+LEARN = dict(offline_steps=8000, online_steps=1000, eval_interval=4000, eval_episodes=32, save_interval=1000)
+
+
+@pytest.fixture(scope="module")
+def fql_run(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("fql")
+    run = Run(_config(tmp, agent="fql", **LEARN))
+    return run, run.run()
+
+
+@pytest.mark.parametrize("agent", ["sacbc"])
+def test_sacbc_solves_the_cheap_env_offline(tmp_path, agent):
+    outputs = train(_config(tmp_path, agent=agent, **{**LEARN, "online_steps": 0}))
+    rows = _eval_rows(outputs.run_dirs[0])
+    assert float(rows[0]["eval/success_rate"]) < 0.4  # the untrained policy
+    assert float(rows[-1]["eval/success_rate"]) >= 0.6
+
+
+def test_fql_solves_the_cheap_env_offline_and_online_holds(fql_run):
+    _, outputs = fql_run
+    rows = _eval_rows(outputs.run_dirs[0])
+    assert [int(r["step"]) for r in rows] == [0, 4000, 8000, 9000]
+    assert [r["phase"] for r in rows] == ["offline", "offline", "offline", "online"]
+    offline, online = float(rows[2]["eval/success_rate"]), float(rows[3]["eval/success_rate"])
+    assert float(rows[0]["eval/success_rate"]) < 0.4
+    assert offline >= 0.6
+    assert online >= offline - 0.2  # 32 episodes: a real collapse, not noise, fails this
+
+
+def test_outputs_written(fql_run):
+    run, outputs = fql_run
+    run_dir = outputs.run_dirs[0]
+    flags = json.loads((run_dir / "flags.json").read_text())
+    assert flags["run"]["offline_steps"] == 8000 and flags["agent"]["hidden_dims"] == [64, 64]
+    assert flags["run"]["env_name"] == "pointmass-noisy-singletask-task1-v0"
+    train_rows = list(csv.DictReader(open(run_dir / "train.csv")))
+    assert [r["phase"] for r in train_rows].count("online") == 2 and "critic/loss" in train_rows[0]
+    critic_losses = [float(r["critic/loss"]) for r in train_rows if r["phase"] == "offline"]
+    assert np.mean(critic_losses[-3:]) < critic_losses[0]
+    assert (run_dir / "success.png").stat().st_size > 1000
+    assert set(outputs.timing) >= {"compile_s", "offline_s", "online_s", "eval_s", "host_s"}
+
+
+def test_online_phase_collects_every_transition(fql_run):
+    """4 envs × 250 iterations = the 1000 online transitions, each followed by utd × 4 updates."""
+    run, _ = fql_run
+    state = _final_state(run)
+    assert int(state.online_step[0]) == 1000 and int(state.buffer.size[0]) == 1000
+    assert int(state.agent.step[0]) == 8000 + 1000
+    episode_ends = np.asarray(state.buffer.data["terminals"][0, :1000])
+    masks = np.asarray(state.buffer.data["masks"][0, :1000])
+    assert episode_ends.sum() >= 4 and np.all(masks[episode_ends == 0] == 1)
+
+
+def test_offline_data_and_wsrl(tmp_path):
+    """Retention puts exactly N offline transitions in the buffer; WSRL warm-up makes no updates."""
+    run = Run(_config(tmp_path, agent="fql", offline_steps=500, online_steps=1000, wsrl_steps=500,
+                      offline_data=300, save_interval=500))
+    run.run()
+    checkpointer = Checkpointer(run.checkpoint_dir)
+    like = run.trainer.init_states(run.config.seeds)
+    at_bridge = checkpointer.restore(like, step=500)[0]
+    assert int(at_bridge.buffer.size[0]) == 300
+    retained = np.asarray(at_bridge.buffer.data["observations"][0, :300])
+    dataset_rows = {tuple(r) for r in run.trainer.dataset["observations"]}
+    assert all(tuple(r) in dataset_rows for r in retained)
+    episode_ends = np.asarray(at_bridge.buffer.data["terminals"][0, :300])
+    assert episode_ends.sum() == 1  # whole episodes of 200 transitions, cut at exactly 300
+    after_warmup = checkpointer.restore(like, step=1000)[0]
+    assert int(after_warmup.agent.step[0]) == 500  # no update during the 500 warm-up steps
+    assert int(after_warmup.buffer.size[0]) == 800
+    final = checkpointer.restore(like)[0]
+    assert int(final.agent.step[0]) == 1000 and int(final.buffer.size[0]) == 1300
+
+
+def test_resume_is_bit_for_bit(tmp_path):
+    """Two seeds as one program; stopped after the bridge and resumed, the run ends exactly as uninterrupted."""
+    settings = dict(agent="fql", seeds=(0, 1), offline_steps=1000, online_steps=1000, save_interval=500)
+    whole = Run(_config(tmp_path / "a", **settings))
+    whole.run()
+    interrupted = Run(_config(tmp_path / "b", **settings))
+    assert interrupted.run(stop_after=1500).final_eval == []
+    resumed = Run(_config(tmp_path / "b", resume=True, **settings))
+    resumed.run()
+    expected, got = _final_state(whole), _final_state(resumed)
+    for a, b in zip(jax.tree.leaves(expected), jax.tree.leaves(got)):
+        np.testing.assert_array_equal(a, b)
+    assert not np.array_equal(expected.agent.params["critic"]["params"]["VmapMLP_0"]["Dense_0"]["kernel"][0],
+                              expected.agent.params["critic"]["params"]["VmapMLP_0"]["Dense_0"]["kernel"][1])
+    for seed_dir_a, seed_dir_b in zip(whole.run_dirs, resumed.run_dirs):
+        strip = lambda rows: [{k: v for k, v in r.items() if k != "wall_time"} for r in rows]
+        assert strip(_eval_rows(seed_dir_a)) == strip(_eval_rows(seed_dir_b))
+
+    with pytest.raises(CheckpointError, match=r"other values of \['agent.alpha'\]"):
+        Run(_config(tmp_path / "b", resume=True, **settings), agent_overrides={"alpha": 1.0}).run()
+    latest = max(p for p in resumed.checkpoint_dir.iterdir() if p.name.isdigit())
+    for item in (latest / "state").iterdir():
+        if item.is_dir():
+            shutil.rmtree(item)
+    with pytest.raises(CheckpointError, match="corrupt or from another configuration"):
+        Run(_config(tmp_path / "b", resume=True, **settings)).run()
+
+
+def test_existing_runs_are_never_overwritten(tmp_path):
+    settings = dict(agent="fql", offline_steps=500, online_steps=0, save_interval=500)
+    first = Run(_config(tmp_path, **settings))
+    second = Run(_config(tmp_path, **settings))
+    assert first.run_dirs[0].name == "fql_seed0" and second.run_dirs[0].name == "fql-2_seed0"
+    with pytest.raises(CheckpointError, match="no run named 'other'"):
+        Run(_config(tmp_path, run_name="other", resume=True, **settings))
+
+
+def test_nan_stops_the_run_at_its_step(tmp_path):
+    with pytest.raises(FloatingPointError, match=r"NaN/inf at step \d+ in run seed0.*last good checkpoint"):
+        train(_config(tmp_path, agent="fql", offline_steps=500, online_steps=0, save_interval=500),
+              agent_overrides={"lr": 1e30})
+
+
+def test_invalid_run_settings_name_the_flag(tmp_path):
+    with pytest.raises(ValueError, match="--eval-interval must be a multiple of --log-interval"):
+        _config(tmp_path, eval_interval=750).validate()
+    with pytest.raises(ValueError, match="Unknown agent 'td3'"):
+        configs.agent_config("td3", "pointmass")
