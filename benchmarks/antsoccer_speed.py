@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import datetime
+import functools
 import json
 import sys
 import time
@@ -29,6 +30,13 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from envs.locomotion.antsoccer import AntSoccerEnv  # noqa: E402
 
 STEPS_PER_CALL = 10
+RESET_STATES = 256
+
+
+@functools.cache
+def initial_states(env: AntSoccerEnv, num_states: int = RESET_STATES):
+    """A pool of fresh resets, tiled to each batch size so that reset compiles once per variant."""
+    return jax.block_until_ready(jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.PRNGKey(0), num_states)))
 
 
 def throughput(env: AntSoccerEnv, batch: int, repeats: int, budget_s: float) -> dict:
@@ -40,10 +48,7 @@ def throughput(env: AntSoccerEnv, batch: int, repeats: int, budget_s: float) -> 
 
         return jax.lax.scan(body, state, jax.random.split(rng, STEPS_PER_CALL))[0]
 
-    reset = jax.jit(jax.vmap(env.reset))
-    started = time.time()
-    state = jax.block_until_ready(reset(jax.random.split(jax.random.PRNGKey(0), batch)))
-    reset_compile = time.time() - started
+    state = jax.tree.map(lambda x: x[jnp.arange(batch) % x.shape[0]], initial_states(env))
     started = time.time()
     compiled = jax.jit(rollout).lower(state, jax.random.PRNGKey(1)).compile()
     compile_s = time.time() - started
@@ -57,7 +62,7 @@ def throughput(env: AntSoccerEnv, batch: int, repeats: int, budget_s: float) -> 
     elapsed = time.time() - started
     stats = jax.devices()[0].memory_stats() or {}
     return {"batch": batch, "env_steps_per_s": batch * STEPS_PER_CALL * repeats / elapsed, "timed_calls": repeats,
-            "step_compile_s": compile_s, "reset_compile_s": reset_compile,
+            "step_compile_s": compile_s,
             "peak_memory_gb": stats.get("peak_bytes_in_use", 0) / 2**30,
             "finite": bool(jnp.all(jnp.isfinite(state.obs)))}
 

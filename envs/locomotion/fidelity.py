@@ -107,7 +107,7 @@ def reset_statistics(env: AntSoccerEnv, cpu_env: Any, num_resets: int, seed: int
     """Mean and std per qpos/qvel coordinate of MJX and CPU resets, and their largest differences."""
     cpu_qpos, cpu_qvel = cpu_resets(cpu_env, num_resets, seed)
     states = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.PRNGKey(seed), num_resets))
-    ours = np.concatenate([np.asarray(states.data.qpos), np.asarray(states.data.qvel)], axis=1)
+    ours = np.asarray(states.obs)  # qpos ‖ qvel as sampled (data.qpos holds MJX's normalised quaternions)
     cpu = np.concatenate([cpu_qpos, cpu_qvel], axis=1)
     return {"mjx_mean": ours.mean(0).tolist(), "cpu_mean": cpu.mean(0).tolist(),
             "mjx_std": ours.std(0).tolist(), "cpu_std": cpu.std(0).tolist(),
