@@ -57,10 +57,14 @@ def timed(fn, *args, repeats: int):
     return compile_s, best
 
 
+def fql_config(env_name: str):
+    return configs.agent_config("fql", env_name, overrides={
+        "hidden_dims": CUBE_DOUBLE["hidden_dims"], "batch_size": CUBE_DOUBLE["batch_size"]})
+
+
 def bench_offline_scanned(num_runs: int, updates: int, dataset_size: int, repeats: int) -> dict:
     agent = get_agent("fql")
-    config = configs.agent_config("fql", "cube-double", overrides={
-        "hidden_dims": CUBE_DOUBLE["hidden_dims"], "batch_size": CUBE_DOUBLE["batch_size"], "alpha": 300.0})
+    config = fql_config("cube-double")
     data = replay.from_arrays(synthetic_data(CUBE_DOUBLE["obs_size"], CUBE_DOUBLE["action_size"], dataset_size))
     keys = jax.random.split(jax.random.PRNGKey(0), num_runs)
     states = jax.vmap(lambda k: agent.init(k, CUBE_DOUBLE["obs_size"], CUBE_DOUBLE["action_size"], config))(keys)
@@ -75,8 +79,7 @@ def bench_offline_scanned(num_runs: int, updates: int, dataset_size: int, repeat
 def bench_offline_loop(num_runs: int, steps: int, dataset_size: int) -> dict:
     """The reference FQL's driving: Python loop, numpy batch sampled on the host, one jitted update per step."""
     agent = get_agent("fql")
-    config = configs.agent_config("fql", "cube-double", overrides={
-        "hidden_dims": CUBE_DOUBLE["hidden_dims"], "batch_size": CUBE_DOUBLE["batch_size"], "alpha": 300.0})
+    config = fql_config("cube-double")
     data = synthetic_data(CUBE_DOUBLE["obs_size"], CUBE_DOUBLE["action_size"], dataset_size)
     keys = jax.random.split(jax.random.PRNGKey(0), num_runs)
     init = lambda k: agent.init(k, CUBE_DOUBLE["obs_size"], CUBE_DOUBLE["action_size"], config)
@@ -114,12 +117,12 @@ def bench_online(num_envs: int, num_runs: int, iterations: int, repeats: int) ->
                                     log_interval=num_envs * iterations, offline_steps=0,
                                     online_steps=num_envs * iterations, eval_interval=num_envs * iterations,
                                     save_interval=num_envs * iterations, buffer_capacity=1_000_000)
-    agent_config = configs.agent_config("fql", "pointmass")
+    agent_config = fql_config("pointmass")
     trainer = Trainer(run_config, get_agent("fql"), agent_config, env, dataset)
     states = trainer.init_states(list(range(num_runs)))
     compile_s, seconds = timed(trainer.online_chunk, states, trainer.offline_buffer, repeats=repeats)
     env_steps = num_envs * iterations
-    return {"env": "pointmass", "agent": "fql 4x512", "num_envs": num_envs, "runs": num_runs,
+    return {"env": "pointmass", "agent": f"fql {len(agent_config.hidden_dims)}x{agent_config.hidden_dims[0]}", "num_envs": num_envs, "runs": num_runs,
             "utd": run_config.utd, "compile_s": round(compile_s, 2),
             "env_steps_per_s_per_run": round(env_steps / seconds, 1),
             "env_steps_per_s_total": round(num_runs * env_steps / seconds, 1),
@@ -132,6 +135,8 @@ def main() -> None:
     parser.add_argument("--out", default=str(Path(__file__).parent / "results"))
     args = parser.parse_args()
     quick = args.quick
+    if quick:
+        CUBE_DOUBLE["hidden_dims"] = (32, 32)
     dataset_size = 10_000 if quick else 1_000_000
     updates, loop_steps, repeats = (20, 20, 1) if quick else (2000, 1000, 3)
     results = {"offline_fql_cube_double": [], "online_fql_pointmass": []}
