@@ -44,6 +44,7 @@ def main():
     parser.add_argument("--num-states", type=int, default=8)
     parser.add_argument("--num-steps", type=int, default=50)
     parser.add_argument("--num-resets", type=int, default=500)
+    parser.add_argument("--num-wall-states", type=int, default=40, help="C-only wall comparison (cheap)")
     parser.add_argument("--variants", default="planes/4/8,planes/100/50,boxes/4/8,planes/2/4")
     parser.add_argument("--out-dir", type=Path, default=Path(__file__).parent / "results")
     args = parser.parse_args()
@@ -76,13 +77,24 @@ def main():
         return {f"step{s + 1}": {"qpos_max_abs": float(gap[:, s].max()), "qpos_median_abs": float(np.median(gap[:, s]))}
                 for s in steps}
 
+    # Task 1 starts the ant within ~0.2 m of the east wall's reach, so many of these rollouts touch a wall.
+    wall_qpos, wall_qvel = fidelity.cpu_resets(cpu_env, args.num_wall_states, seed=2)
+    wall_actions = np.random.default_rng(2).uniform(-1, 1, (args.num_wall_states, args.num_steps, 8))
+    wall_cpu = np.stack([fidelity.cpu_rollout(cpu_env, q, v, a)["obs"]
+                         for q, v, a in zip(wall_qpos, wall_qvel, wall_actions)])
     results["c_mujoco_walls_vs_ogbench"] = {}
     for walls in ("boxes", "planes"):
         model = AntSoccerEnv(1, iterations=100, ls_iterations=50, walls=walls).mj_model
-        obs = np.stack([c_mujoco_rollout(model, q, v, a) for q, v, a in zip(qpos0, qvel0, actions)])
-        diverged = np.abs(obs - cpu_obs).max(axis=(1, 2)) > 1e-6
-        results["c_mujoco_walls_vs_ogbench"][walls] = {**summarise(obs),
-                                                       "rollouts_differing": f"{diverged.sum()}/{len(diverged)}"}
+        obs = np.stack([c_mujoco_rollout(model, q, v, a) for q, v, a in zip(wall_qpos, wall_qvel, wall_actions)])
+        gap = np.abs(obs[..., :22] - wall_cpu[..., :22]).max(axis=-1)
+        differing = gap.max(axis=1) > 1e-6
+        first = [int(np.argmax(g > 1e-6)) + 1 for g in gap[differing]]
+        results["c_mujoco_walls_vs_ogbench"][walls] = {
+            "rollouts_differing": f"{differing.sum()}/{len(differing)}", "first_differing_step": first,
+            "qpos_max_abs_at_last_step": float(gap[:, -1].max()),
+            "qpos_median_abs_at_last_step_of_differing": float(np.median(gap[differing, -1])) if differing.any() else 0.0,
+            "qpos_max_abs_one_step_after_first_difference": max(
+                (float(g[min(f, len(g) - 1)]) for g, f in zip(gap[differing], first)), default=0.0)}
     save()
 
     results["mjx_vs_ogbench_cpu"] = {}
