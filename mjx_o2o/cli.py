@@ -62,10 +62,10 @@ def train(
     offline_data: Optional[int] = typer.Option(None, "--offline-data", "--offline_data"),
     offline_ratio: Optional[float] = typer.Option(None, "--offline-ratio", "--offline_ratio"),
     wsrl_steps: Optional[int] = typer.Option(None, "--wsrl-steps", "--wsrl_steps"),
-    alpha: Optional[float] = typer.Option(None, "--alpha"),
-    expectile: Optional[float] = typer.Option(None, "--expectile"),
-    inv_temp: Optional[float] = typer.Option(None, "--inv-temp", "--inv_temp"),
-    noise_scale: Optional[float] = typer.Option(None, "--noise-scale", "--noise_scale"),
+    alpha: Optional[str] = typer.Option(None, "--alpha", help="a value, or comma-separated values to sweep"),
+    expectile: Optional[str] = typer.Option(None, "--expectile"),
+    inv_temp: Optional[str] = typer.Option(None, "--inv-temp", "--inv_temp"),
+    noise_scale: Optional[str] = typer.Option(None, "--noise-scale", "--noise_scale"),
     agent_set: list[str] = typer.Option([], "--set", help="agent config override key=value (repeatable)"),
     dataset_path: Optional[str] = typer.Option(None, "--dataset-path", "--dataset_path"),
     preset: Optional[str] = typer.Option(None, "--preset", help="'test': CPU-scale nets and phases"),
@@ -74,17 +74,27 @@ def train(
     resume: bool = typer.Option(False, "--resume", help="continue the run named --run-name from its checkpoint"),
     progress: bool = typer.Option(True, "--progress/--no-progress"),
 ):
-    """Run one experiment end to end: offline phase, online phase, evaluations, logs, plot, checkpoints."""
+    """Run one experiment end to end: offline phase, online phase, evaluations, logs, plot, checkpoints.
+
+    Comma-separated values of --alpha/--expectile/--inv_temp/--noise_scale, times --seeds, run as one vmapped
+    program with one output directory per run (`mjx-o2o sweep` is the same command)."""
     import configs
     from mjx_o2o.train.run import train as run_train
 
-    agent_overrides = _parse_set(agent_set)
+    agent_overrides, sweep = _parse_set(agent_set), {}
     for name, value in (("alpha", alpha), ("expectile", expectile), ("inv_temp", inv_temp),
                         ("noise_scale", noise_scale)):
         if value is not None:
             if agent not in AGENT_FLAGS[name]:
                 raise typer.BadParameter(f"--{name} applies to {', '.join(AGENT_FLAGS[name])}, not {agent}.")
-            agent_overrides[name] = value
+            try:
+                values = [float(v) for v in value.split(",") if v.strip()]
+            except ValueError:
+                raise typer.BadParameter(f"--{name} takes numbers (comma-separated to sweep), not {value!r}.")
+            if len(values) == 1:
+                agent_overrides[name] = values[0]
+            else:
+                sweep[name] = values
     config = configs.run_config(
         preset=preset, env_name=env, agent=agent, seeds=_parse_seeds(seed, seeds), run_group=run_group,
         run_name=run_name, offline_steps=offline_steps, online_steps=online_steps, log_interval=log_interval,
@@ -92,10 +102,13 @@ def train(
         save_interval=save_interval, num_envs=num_envs, utd=utd, buffer_capacity=buffer_capacity,
         offline_data=offline_data, offline_ratio=offline_ratio, wsrl_steps=wsrl_steps, dataset_path=dataset_path,
         exp_dir=exp_dir, checkpoint_dir=checkpoint_dir, resume=resume, progress=progress)
-    outputs = run_train(config, agent_overrides)
+    outputs = run_train(config, agent_overrides, sweep)
     for run_dir, row in zip(outputs.run_dirs, outputs.final_eval):
         typer.echo(f"{run_dir}: final success {float(row['eval/success_rate']):.3f}")
     typer.echo(f"checkpoints: {outputs.checkpoint_dir}")
+
+
+app.command("sweep", help="Same as train; give comma-separated hyper-parameter values to sweep them.")(train)
 
 
 @data_app.command("generate")
@@ -106,13 +119,18 @@ def data_generate(
     num_episodes: Optional[int] = typer.Option(None, "--num-episodes"),
     steps_per_episode: Optional[int] = typer.Option(None, "--steps-per-episode"),
     overwrite: bool = typer.Option(False, "--overwrite"),
+    backend: str = typer.Option("auto", "--backend", help="mjx (JAX collector), ogbench-cpu (ogbench's own oracle "
+                                "in its CPU env, the reference), or auto: mjx on an accelerator, else ogbench-cpu "
+                                "where the env has it"),
+    workers: Optional[int] = typer.Option(None, "--workers", help="ogbench-cpu processes (default: CPU cores)"),
 ):
     """Write <dataset>.npz, <dataset>-val.npz and a manifest in OGBench's format."""
     from mjx_o2o.data.datasets import data_dir
     from mjx_o2o.data.generate import generate_dataset
 
     paths = generate_dataset(env, out or data_dir(), seed=seed, num_episodes=num_episodes,
-                             steps_per_episode=steps_per_episode, overwrite=overwrite)
+                             steps_per_episode=steps_per_episode, overwrite=overwrite, backend=backend,
+                             workers=workers)
     for path in paths:
         typer.echo(str(path))
 

@@ -1,14 +1,26 @@
-"""Generate OGBench-format datasets with an env family's scripted collector, in MJX, in episode batches.
+"""Generate OGBench-format datasets with an env family's scripted collector, in episode batches.
 
 Writes `<dataset>.npz`, `<dataset>-val.npz` (10 % as many episodes, another seed) and `<dataset>.manifest.json`
-(generator, version, seed, sizes, config hash) so a cached file can be traced back to what made it.
+(generator, backend, version, seed, sizes, config hash) so a cached file can be traced back to what made it.
+
+Backends:
+- `mjx`: the family's JAX collector, a batch of episodes per jitted call. Every call gets the same batch size
+  (the last one is padded and trimmed), so a dataset compiles once.
+- `ogbench-cpu`: the `ogbench` package's own oracle in its own CPU env, in `workers` processes — the reference
+  data (cube families only). Episodes are seeded one by one, so the data does not depend on `workers`.
+- `auto` (default): `mjx` on an accelerator; on a CPU-only machine `ogbench-cpu` where the family has it and
+  `ogbench` is installed (one CPU env step costs far less than one MJX step on CPU), else `mjx`.
 """
 
 from __future__ import annotations
 
 import hashlib
+import importlib.util
 import json
+import math
+import multiprocessing
 import os
+from functools import partial
 from pathlib import Path
 
 import jax
@@ -17,49 +29,114 @@ from tqdm.auto import tqdm
 
 from mjx_o2o import __version__
 
+BACKENDS = ("auto", "mjx", "ogbench-cpu")
+# Families whose data OGBench's own oracle can make in its CPU env: family -> number of cubes.
+OGBENCH_CPU_FAMILIES = {"cube-single": 1, "cube-double": 2}
+REFERENCE_COLLECTOR = "envs.manipspace.oracle:collect_reference"  # recorded in the manifest
 
-def collect(env_name: str, num_episodes: int, steps_per_episode: int, seed: int, episodes_per_batch: int,
-            desc: str) -> dict[str, np.ndarray]:
-    from envs.registry import collector, make
 
-    env, collect_fn = make(env_name), collector(env_name)
+def resolve_backend(backend: str, family: str) -> str:
+    """The backend `backend` means for `family`, with a one-line error naming the fix when it can't be used."""
+    if backend not in BACKENDS:
+        raise ValueError(f"unknown backend {backend!r}; use one of {', '.join(BACKENDS)}.")
+    has_ogbench = importlib.util.find_spec("ogbench") is not None
+    if backend == "auto":
+        cpu_only = jax.default_backend() == "cpu"
+        return "ogbench-cpu" if cpu_only and family in OGBENCH_CPU_FAMILIES and has_ogbench else "mjx"
+    if backend == "ogbench-cpu":
+        if family not in OGBENCH_CPU_FAMILIES:
+            raise ValueError(f"--backend ogbench-cpu covers {', '.join(OGBENCH_CPU_FAMILIES)}, not {family}; "
+                             "use --backend mjx.")
+        if not has_ogbench:
+            raise ValueError("--backend ogbench-cpu needs the ogbench package: `pip install ogbench`, or use "
+                             "--backend mjx.")
+    return backend
+
+
+def collect_mjx(env, collect_fn, num_episodes: int, steps_per_episode: int, seed: int, batch_size: int,
+                desc: str) -> dict[str, np.ndarray]:
+    """`num_episodes` episodes in calls of exactly `batch_size` episodes (one compiled shape)."""
     rng = jax.random.PRNGKey(seed)
     parts = []
     with tqdm(total=num_episodes, desc=desc, unit="ep") as bar:
-        for start in range(0, num_episodes, episodes_per_batch):
-            count = min(episodes_per_batch, num_episodes - start)
-            parts.append(collect_fn(env, jax.random.fold_in(rng, start), count, steps_per_episode))
+        for start in range(0, num_episodes, batch_size):
+            count = min(batch_size, num_episodes - start)
+            arrays = collect_fn(env, jax.random.fold_in(rng, start), batch_size, steps_per_episode)
+            parts.append({k: v[:count * steps_per_episode] for k, v in arrays.items()})
             bar.update(count)
+    return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+
+
+def collect_ogbench_cpu(num_cubes: int, num_episodes: int, steps_per_episode: int, seed: int, workers: int,
+                        desc: str) -> dict[str, np.ndarray]:
+    """Episodes of OGBench's own oracle, episode i seeded by (seed, i), spread over `workers` processes."""
+    from envs.manipspace.oracle import collect_reference
+
+    collect_fn = partial(collect_reference, num_cubes, steps_per_episode=steps_per_episode)
+    seeds = [(seed, i) for i in range(num_episodes)]
+    chunk = max(1, min(16, math.ceil(num_episodes / (8 * workers))))
+    chunks = [seeds[i:i + chunk] for i in range(0, num_episodes, chunk)]
+    parts = []
+    with tqdm(total=num_episodes, desc=desc, unit="ep") as bar:
+        if workers == 1:
+            for part in map(collect_fn, chunks):
+                parts.append(part)
+                bar.update(len(part["terminals"]) // steps_per_episode)
+        else:
+            # 'spawn': the parent has JAX loaded, which must not be forked.
+            with multiprocessing.get_context("spawn").Pool(min(workers, len(chunks))) as pool:
+                for part in pool.imap(collect_fn, chunks):
+                    parts.append(part)
+                    bar.update(len(part["terminals"]) // steps_per_episode)
     return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
 
 
 def generate_dataset(env_name: str, out_dir: str | Path, seed: int = 0, num_episodes: int | None = None,
                      steps_per_episode: int | None = None, episodes_per_batch: int = 256,
-                     overwrite: bool = False) -> tuple[Path, Path]:
-    """Write the train and validation files for the dataset `env_name` uses; returns their paths."""
-    from envs.registry import parse
+                     overwrite: bool = False, backend: str = "auto", workers: int | None = None) -> tuple[Path, Path]:
+    """Write the train and validation files for the dataset `env_name` uses; returns their paths.
+
+    `workers` (ogbench-cpu only) defaults to the number of CPU cores."""
+    from envs.registry import collector, make, parse
 
     spec, _ = parse(env_name)
+    backend = resolve_backend(backend, spec.family)
+    if workers is not None and backend != "ogbench-cpu":
+        raise ValueError(f"--workers applies to --backend ogbench-cpu, not {backend}; drop --workers.")
+    workers = workers or os.cpu_count() or 1
+    if workers < 1 or episodes_per_batch < 1:
+        raise ValueError(f"--workers and the episode batch size must be >= 1, got {workers} and {episodes_per_batch}.")
     num_episodes = num_episodes or spec.dataset_episodes
     steps_per_episode = steps_per_episode or spec.dataset_steps
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     train_path = out_dir / f"{spec.dataset_name}.npz"
     val_path = out_dir / f"{spec.dataset_name}-val.npz"
-    if not overwrite and (train_path.exists() or val_path.exists()):
-        raise FileExistsError(f"{train_path} already exists; pass --overwrite to replace it or --out another dir.")
+    manifest_path = out_dir / f"{spec.dataset_name}.manifest.json"
+    existing = [p for p in (train_path, val_path, manifest_path) if p.exists()]
+    if not overwrite and existing:
+        raise FileExistsError(f"{existing[0]} already exists; pass --overwrite to replace it or --out another dir.")
 
-    settings = {"generator": f"mjx_o2o.data.generate:{spec.collector}", "version": __version__,
+    generator = spec.collector if backend == "mjx" else REFERENCE_COLLECTOR
+    settings = {"generator": f"mjx_o2o.data.generate:{generator}", "version": __version__,
                 "dataset": spec.dataset_name, "env": spec.env_name(1), "seed": seed,
                 "num_episodes": num_episodes, "steps_per_episode": steps_per_episode,
-                "val_episodes": max(1, num_episodes // 10), "backend": "mjx"}
+                "val_episodes": max(1, num_episodes // 10), "backend": backend}
     settings["config_hash"] = hashlib.sha256(json.dumps(settings, sort_keys=True).encode()).hexdigest()[:16]
+    if backend == "mjx":
+        env, collect_fn = make(spec.env_name(1)), collector(spec.env_name(1))
+        batch_size = min(episodes_per_batch, num_episodes)
+        collect = lambda episodes, split_seed, desc: collect_mjx(env, collect_fn, episodes, steps_per_episode,
+                                                                split_seed, batch_size, desc)
+    else:
+        collect = lambda episodes, split_seed, desc: collect_ogbench_cpu(
+            OGBENCH_CPU_FAMILIES[spec.family], episodes, steps_per_episode, split_seed, workers, desc)
     for path, episodes, split_seed in ((train_path, num_episodes, seed),
                                        (val_path, settings["val_episodes"], seed + 1_000_003)):
-        arrays = collect(spec.env_name(1), episodes, steps_per_episode, split_seed, episodes_per_batch,
-                         desc=f"generating {path.name}")
+        arrays = collect(episodes, split_seed, f"generating {path.name} ({backend})")
         tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp.npz")  # atomic, even with parallel writers
         np.savez_compressed(tmp, **arrays)
         tmp.replace(path)
-    (out_dir / f"{spec.dataset_name}.manifest.json").write_text(json.dumps(settings, indent=2))
+    manifest_path.write_text(json.dumps({**settings, "workers": workers if backend == "ogbench-cpu" else None},
+                                        indent=2))
     return train_path, val_path
