@@ -144,3 +144,17 @@ def test_bad_input_errors():
 def test_reset_to_rejects_batched_state(env):
     with pytest.raises(ValueError, match="vmap"):
         env.reset_to(jax.random.PRNGKey(0), np.zeros((2, 22)), np.zeros((2, 20)))
+
+
+@pytest.mark.parametrize("task_id", [1, 2, 3, 4, 5])
+def test_task_definitions_match_ogbench(task_id):
+    import ogbench
+
+    cpu = ogbench.make_env_and_datasets(f"antsoccer-arena-navigate-singletask-task{task_id}-v0",
+                                        env_only=True).unwrapped
+    info = cpu.task_infos[task_id - 1]
+    ours = antsoccer.AntSoccerEnv(task_id)
+    np.testing.assert_allclose(np.asarray(ours.agent_start_xy), info["agent_init_xy"])
+    np.testing.assert_allclose(np.asarray(ours.ball_start_xy), info["ball_init_xy"])
+    np.testing.assert_allclose(np.asarray(ours.goal_xy), info["goal_xy"])
+    np.testing.assert_allclose(ours.mj_model.geom("target").pos[:2], info["goal_xy"])

@@ -1,11 +1,13 @@
 """OGBench's antsoccer-arena (singletask tasks 1-5) in MJX.
 
-The model is built in code from the `ogbench` package's own `ant.xml`, edited as OGBench's
-`BallEnv` edits it (arena walls, floor, goal marker, ball), with one change for speed: the 28 wall boxes of the
-arena form one closed square whose inner faces are the only surfaces anything can touch (walls are 2 m tall,
-nothing leaves the floor that far), so they are replaced by 4 planes on those faces. That cuts the candidate
-contact pairs from 419 to 83 without changing the reachable geometry. Physics stays OGBench's: RK4, dt 0.02,
-5 substeps per action (10 Hz), Newton solver; the solver's iteration caps are the speed knob (see `make`).
+The model is built in code from the `ogbench` package's own `ant.xml`, edited as OGBench's `BallEnv` edits
+it (arena walls, floor, goal marker, ball). OGBench's 28 wall boxes form one closed square, so they become 4
+boxes (`walls="boxes"`: their exact union, bit-identical trajectories in C MuJoCo) or, by default, 4 planes on
+the inner faces (`walls="planes"`: same reachable geometry, nothing gets over 2 m walls, but capsule–plane
+contacts differ slightly from capsule–box ones; see benchmarks/antsoccer.md). Either way the candidate contact
+pairs drop from 419 to 83. Physics stays OGBench's: RK4, dt 0.02, 5 substeps per action (10 Hz), Newton with
+pyramidal cones; the solver's iteration caps are the speed knob (`AntSoccerEnv`). Importing this module
+installs `mjx_fixes.plane_capsule`, without which MJX's friction pyramids on the ant's legs differ from C's.
 
 Semantics follow OGBench's singletask env: observation = qpos ‖ qvel (42), action = 8 torques in [-1, 1] in
 OGBench's actuator order, reward = success − 1, success = ball xy within 0.5 of the goal, computed from the
@@ -49,7 +51,6 @@ TASK_CELLS = {
     5: ((4, 6), (6, 2), (1, 6)),
 }
 
-BALL_QPOS = slice(15, 22)  # ball free joint: xyz, quaternion wxyz
 BALL_XY = slice(15, 17)
 AGENT_XY = slice(0, 2)
 
@@ -124,7 +125,11 @@ def build_arena_xml(goal_xy: tuple[float, float], iterations: int, ls_iterations
 
 
 class AntSoccerEnv(Env):
-    """Ant pushes a ball to a fixed goal in OGBench's 24 m × 24 m arena (one singletask task)."""
+    """Ant pushes a ball to a fixed goal in OGBench's 24 m × 24 m arena (one singletask task).
+
+    `iterations` / `ls_iterations` cap MJX's Newton solver (OGBench's C env: 100 / 50; 4 / 8 is ~1e-4 off per
+    step and far faster), `max_contact_points` optionally keeps only the deepest contacts per condim group.
+    """
 
     episode_length = 1000
     num_substeps = 5  # OGBench's frame_skip
@@ -192,5 +197,5 @@ class AntSoccerEnv(Env):
 
 
 def make_antsoccer_arena(task_id: int = 1, **kwargs) -> AntSoccerEnv:
-    """Registry factory; kwargs (iterations, ls_iterations, max_contact_points) tune the MJX solver."""
+    """Registry factory; kwargs (iterations, ls_iterations, max_contact_points, walls) go to AntSoccerEnv."""
     return AntSoccerEnv(task_id, **kwargs)
