@@ -1,0 +1,218 @@
+"""Cube play data: the JAX oracle's plan against OGBench's own code, both backends' files (format, loaders,
+episode boundaries) and that the oracles really carry cubes to their targets.
+
+The MJX collector compiles once per session (one cube-single batch shape, shared by the direct call and the
+generated files); everything else is cheap.
+"""
+
+import json
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from envs.manipspace import oracle
+from envs.manipspace.cube_env import make_cube_single
+from mjx_o2o.data.datasets import read_npz, relabel, to_transitions
+from mjx_o2o.data.generate import generate_dataset
+
+MJX_EPISODES, MJX_STEPS = 2, 60
+XYZ_CENTER = np.array([0.425, 0.0, 0.0])
+
+
+@pytest.fixture(scope="module")
+def cube_single():
+    return make_cube_single()
+
+
+@pytest.fixture(scope="module")
+def mjx_play(cube_single):
+    """2 MJX play episodes of 60 steps with the oracle's targets (the session's one collector compile)."""
+    return oracle.collect_dataset(cube_single, jax.random.PRNGKey(3), MJX_EPISODES, MJX_STEPS, with_oracle_info=True)
+
+
+@pytest.fixture(scope="module")
+def mjx_files(cube_single, mjx_play, tmp_path_factory):
+    """The same batch shape through `generate_dataset`, so it reuses the compiled collector."""
+    out = tmp_path_factory.mktemp("mjx_data")
+    return generate_dataset("cube-single", out, seed=1, num_episodes=MJX_EPISODES, steps_per_episode=MJX_STEPS,
+                            backend="mjx")
+
+
+def _check_ogbench_format(train_path, val_path, num_episodes, steps, obs_dim, nq, nv):
+    """Keys, dtypes, shapes and episode ends of a train/val pair, and that both loaders read it."""
+    import ogbench.utils
+
+    for path, episodes in ((train_path, num_episodes), (val_path, max(1, num_episodes // 10))):
+        with np.load(path) as file:
+            assert sorted(file.files) == ["actions", "observations", "qpos", "qvel", "terminals"]
+            raw = {k: file[k] for k in file.files}
+        count = episodes * steps
+        assert raw["observations"].dtype == np.float32 and raw["observations"].shape == (count, obs_dim)
+        assert raw["actions"].dtype == np.float32 and raw["actions"].shape == (count, 5)
+        assert raw["terminals"].dtype == bool and raw["qpos"].shape == (count, nq) and raw["qvel"].shape == (count, nv)
+        np.testing.assert_array_equal(np.flatnonzero(raw["terminals"]), np.arange(1, episodes + 1) * steps - 1)
+        assert np.abs(raw["actions"]).max() <= 1.0 and np.isfinite(raw["observations"]).all()
+        # The stored state is the one observed: cube 0's position in the observation equals qpos's.
+        np.testing.assert_allclose(raw["observations"][:, 19:22] / 10 + XYZ_CENTER, raw["qpos"][:, 14:17], atol=1e-5)
+        ours = to_transitions(read_npz(path))
+        assert len(ours["observations"]) == episodes * (steps - 1)
+        theirs = ogbench.utils.load_dataset(str(path), add_info=True)
+        np.testing.assert_array_equal(theirs["observations"], ours["observations"])
+        np.testing.assert_array_equal(theirs["next_observations"], ours["next_observations"])
+        np.testing.assert_array_equal(theirs["terminals"], ours["terminals"])
+        np.testing.assert_array_equal(theirs["qpos"], ours["qpos"])
+
+
+def _carried_toward_target(data, steps):
+    """Per sub-task that starts at an episode start: (initial, closest) distance of its cube to its target
+    within the first `steps` steps, and the cube's peak height."""
+    results = []
+    for start in np.flatnonzero(np.r_[True, data["terminals"][:-1]]):
+        block = data["oracle/target_block"][start]
+        cube = data["qpos"][start:start + steps, 14 + 7 * block:17 + 7 * block]
+        target = data["oracle/target_pos"][start]
+        distance = np.linalg.norm(cube[:, :2] - target[:2], axis=-1)
+        results.append((distance[0], distance.min(), cube[:, 2].max()))
+    return np.array(results)
+
+
+# --- the plan's math against OGBench's own functions (no physics) ---
+
+def test_plan_pieces_match_ogbench():
+    from ogbench.manipspace import lie
+    from ogbench.manipspace.oracles.plan.plan_oracle import PlanOracle
+    from scipy.ndimage import gaussian_filter1d
+
+    rng = np.random.default_rng(0)
+    pose = lambda xyz, yaw: lie.SE3.from_rotation_and_translation(lie.SO3.from_z_radians(yaw), np.asarray(xyz, float))
+    for _ in range(50):
+        eff_yaw, cube_yaw = rng.uniform(-2 * np.pi, 2 * np.pi, 2)
+        positive = [PlanOracle.get_yaw(None, pose(np.zeros(3), y)) for y in (eff_yaw, cube_yaw)]  # as OGBench calls it
+        expected = PlanOracle.get_yaw(None, PlanOracle.shortest_yaw(None, *positive, np.zeros(3), n=4))
+        got = float(oracle._positive_yaw(oracle.shortest_symmetric_yaw(jnp.float32(eff_yaw), jnp.float32(cube_yaw))))
+        assert abs(np.angle(np.exp(1j * (got - expected)))) < 1e-5
+        p0, p1 = rng.uniform(-0.5, 0.5, (2, 3))
+        y0, y1 = rng.uniform(-np.pi, np.pi, 2)
+        mid = lie.interpolate(pose(p0, y0), pose(p1, y1))
+        mid_pos, mid_yaw = oracle.se3_midway(jnp.asarray(p0, jnp.float32), jnp.float32(y0),
+                                             jnp.asarray(p1, jnp.float32), jnp.float32(y1))
+        np.testing.assert_allclose(mid_pos, mid.translation(), atol=1e-5)
+        assert abs(np.angle(np.exp(1j * (float(mid_yaw) - mid.rotation().compute_yaw_radians())))) < 1e-5
+
+    # Interpolation, plan length and smoothed noise against PlanOracle.compute_plan on our keyframes.
+    plan_keyframes = jax.jit(oracle.plan_keyframes)
+    for seed in range(5):
+        inputs = [rng.uniform(0.1, 0.4, 3), rng.uniform(-np.pi, np.pi), rng.uniform(0.1, 0.4, 3),
+                  rng.uniform(0, 2 * np.pi), rng.uniform(0.1, 0.4, 3), rng.uniform(0, 2 * np.pi)]
+        keyframes = jax.tree.map(np.asarray, plan_keyframes(jax.random.PRNGKey(seed), *map(jnp.float32, inputs)))
+        times = keyframes["times"].astype(np.float64)
+        assert np.all(np.diff(times) > 0) and times[0] == 0.0
+        poses = [pose(x, y) for x, y in zip(keyframes["xyz"], keyframes["yaw"])]
+        reference = PlanOracle.__new__(PlanOracle)
+        reference._env_dt, reference._t_max = oracle.CONTROL_DT, times[-1]
+        reference._noise, reference._noise_smoothing = oracle.PLAN_NOISE, oracle.NOISE_SMOOTHING
+        np.random.seed(seed)
+        expected = reference.compute_plan(list(times), poses, list(keyframes["grasp"]))
+        length = int(oracle.plan_length(keyframes))
+        assert length == len(expected) <= oracle.MAX_PLAN_STEPS
+        np.random.seed(seed)
+        raw = np.zeros((oracle.MAX_PLAN_STEPS, 5), np.float32)
+        raw[:length] = np.random.normal(0, 1, (length, 5)) * oracle.ACTION_SCALE * oracle.PLAN_NOISE
+        got = np.stack([oracle.plan_point(keyframes, k) + oracle.smoothed_noise(jnp.asarray(raw), k, length)
+                        for k in range(length)])
+        np.testing.assert_allclose(got, expected, atol=2e-5)
+        np.testing.assert_allclose(oracle.smoothed_noise(jnp.asarray(raw), 0, length),
+                                   gaussian_filter1d(raw[:length], 0.5, axis=0)[0], atol=1e-7)
+
+
+def test_new_target_picks_only_uncovered_cubes_and_stacks_onto_them():
+    from envs.manipspace.cube_env import make_cube_double
+
+    env = make_cube_double()
+    qpos = np.asarray(env.mj_model.qpos0, np.float32).copy()
+    a, b = env.cube_qpos_ids
+    qpos[a:a + 3], qpos[b:b + 3] = [0.4, 0.0, 0.02], [0.405, 0.005, 0.06]  # cube 1 sits on cube 0
+    pick = jax.jit(jax.vmap(lambda r, q, p: oracle.new_target(env, r, q, p), in_axes=(0, None, None)))
+    blocks, positions, yaws = pick(jax.random.split(jax.random.PRNGKey(0), 256), qpos, 1.0)
+    assert np.all(np.asarray(blocks) == 1)  # cube 0 is covered
+    assert np.all(np.asarray(positions)[:, 2] == oracle.CUBE_REST_Z)  # one uncovered cube: never a stack
+    qpos[b:b + 3] = [0.3, 0.2, 0.02]
+    blocks, positions, _ = pick(jax.random.split(jax.random.PRNGKey(1), 256), qpos, 1.0)
+    blocks, positions = np.asarray(blocks), np.asarray(positions)
+    assert 0.3 < blocks.mean() < 0.7
+    np.testing.assert_allclose(positions[:, 2], 0.06, atol=1e-6)  # p_stack = 1: always on the other cube
+    np.testing.assert_allclose(positions[blocks == 0, :2], np.broadcast_to([0.3, 0.2], (np.sum(blocks == 0), 2)))
+    _, positions, yaws = pick(jax.random.split(jax.random.PRNGKey(2), 256), qpos, 0.0)
+    positions = np.asarray(positions)
+    assert np.all(positions[:, 2] == oracle.CUBE_REST_Z)
+    assert np.all((positions[:, :2] >= oracle.TARGET_SAMPLING_BOUNDS[0]) & (positions[:, :2] <= oracle.TARGET_SAMPLING_BOUNDS[1]))
+    assert 0 <= np.min(yaws) and np.max(yaws) <= 2 * np.pi
+
+
+# --- ogbench-cpu backend (the reference) ---
+
+@pytest.mark.parametrize("family, workers, obs_dim, nq, nv", [("cube-single", 1, 28, 21, 20),
+                                                               ("cube-double", 2, 37, 28, 26)])
+def test_ogbench_cpu_files_are_ogbench_format(tmp_path, family, workers, obs_dim, nq, nv):
+    import envs
+
+    train, val = generate_dataset(family, tmp_path, seed=5, num_episodes=3, steps_per_episode=40,
+                                  backend="ogbench-cpu", workers=workers)
+    _check_ogbench_format(train, val, 3, 40, obs_dim, nq, nv)
+    manifest = json.loads((tmp_path / f"{family}-play-v0.manifest.json").read_text())
+    assert manifest["backend"] == "ogbench-cpu" and manifest["workers"] == workers
+    env = envs.make(family)
+    assert (env.mj_model.nq, env.mj_model.nv) == (nq, nv)  # OGBench's qpos layout is ours: relabelling works
+    dataset = relabel(to_transitions(read_npz(train)), env)
+    assert dataset["rewards"].shape == dataset["masks"].shape == (3 * 39,)
+
+
+def test_ogbench_cpu_data_does_not_depend_on_workers():
+    from mjx_o2o.data.generate import collect_ogbench_cpu
+
+    one = collect_ogbench_cpu(2, 3, 30, seed=7, workers=1, desc="1 worker")
+    two = collect_ogbench_cpu(2, 3, 30, seed=7, workers=2, desc="2 workers")
+    for key in one:
+        np.testing.assert_array_equal(one[key], two[key])
+
+
+@pytest.mark.parametrize("num_cubes", [1, 2])
+def test_ogbench_oracle_completes_its_subtasks(num_cubes):
+    data = oracle.collect_reference(num_cubes, [(11, i) for i in range(4)], 360, with_oracle_info=True)
+    done = data["oracle/subtask_done"]
+    assert 12 <= done.sum() <= 16  # sub-tasks of 84-90 steps
+    assert data["oracle/subtask_success"][done].mean() >= 0.75
+    initial, closest, peak = _carried_toward_target(data, 90).T
+    assert np.all(closest < 0.04) and np.all(peak > 0.08)  # lifted and put down on its target
+
+
+# --- MJX backend ---
+
+def test_mjx_files_are_ogbench_format(mjx_files):
+    _check_ogbench_format(*mjx_files, MJX_EPISODES, MJX_STEPS, 28, 21, 20)
+    manifest = json.loads(mjx_files[0].with_name("cube-single-play-v0.manifest.json").read_text())
+    assert manifest["backend"] == "mjx" and manifest["generator"].endswith("envs.manipspace.oracle:collect_dataset")
+
+
+def test_mjx_oracle_lifts_the_cube_toward_its_target(mjx_play):
+    data = mjx_play
+    assert data["observations"].shape == (MJX_EPISODES * MJX_STEPS, 28)
+    assert not data["oracle/subtask_done"].any()  # a sub-task lasts >= 84 steps
+    initial, closest, peak = _carried_toward_target(data, MJX_STEPS).T
+    # By step 60 the plan has grasped (step ~28-36), lifted the cube 10-20 cm (step ~36-44) and carried it
+    # halfway toward the target (the clearance point, step ~44-52).
+    assert np.all(peak > 0.08), peak
+    assert np.all(closest < 0.6 * initial + 0.02), (initial, closest)
+    contact = data["observations"][:, 18].reshape(MJX_EPISODES, MJX_STEPS)
+    assert np.all(contact[:, 40:50].mean(axis=1) > 0.5)  # the pads hold the cube while carrying it
+
+
+def test_bad_backend_and_workers_name_the_fix(tmp_path):
+    with pytest.raises(ValueError, match="use one of"):
+        generate_dataset("cube-single", tmp_path, backend="gpu")
+    with pytest.raises(ValueError, match="--backend mjx"):
+        generate_dataset("pointmass", tmp_path, backend="ogbench-cpu")
+    with pytest.raises(ValueError, match="drop --workers"):
+        generate_dataset("pointmass", tmp_path, backend="mjx", workers=2)
