@@ -216,3 +216,17 @@ def test_bad_backend_and_workers_name_the_fix(tmp_path):
         generate_dataset("pointmass", tmp_path, backend="ogbench-cpu")
     with pytest.raises(ValueError, match="drop --workers"):
         generate_dataset("pointmass", tmp_path, backend="mjx", workers=2)
+
+
+def test_cli_generates_reference_data_and_refuses_to_overwrite(tmp_path):
+    from typer.testing import CliRunner
+
+    from mjx_o2o.cli import app
+
+    command = ["data", "generate", "--env", "cube-single-play-v0", "--out", str(tmp_path), "--backend",
+               "ogbench-cpu", "--workers", "1", "--num-episodes", "2", "--steps-per-episode", "20"]
+    result = CliRunner().invoke(app, command)
+    assert result.exit_code == 0, result.output
+    assert read_npz(tmp_path / "cube-single-play-v0.npz")["terminals"].sum() == 2
+    again = CliRunner().invoke(app, command)
+    assert isinstance(again.exception, FileExistsError) and "--overwrite" in str(again.exception)
