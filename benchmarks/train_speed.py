@@ -138,30 +138,34 @@ def main() -> None:
     if quick:
         CUBE_DOUBLE["hidden_dims"] = (32, 32)
     dataset_size = 10_000 if quick else 1_000_000
-    updates, loop_steps, repeats = (20, 20, 1) if quick else (2000, 1000, 3)
-    results = {"offline_fql_cube_double": [], "online_fql_pointmass": []}
-    for runs in (1, 8):
-        results["offline_fql_cube_double"].append(bench_offline_scanned(runs, updates, dataset_size, repeats))
-        results["offline_fql_cube_double"].append(bench_offline_loop(runs, loop_steps, dataset_size))
-        print(json.dumps(results["offline_fql_cube_double"][-2:]), flush=True)
-    for num_envs, iterations in ((1, 20 if quick else 500), (256, 2 if quick else 20)):
-        for runs in (1, 8):
-            results["online_fql_pointmass"].append(bench_online(num_envs, runs, iterations, repeats))
-            print(json.dumps(results["online_fql_pointmass"][-1]), flush=True)
-    for runs in (1, 8):
-        scanned = next(r for r in results["offline_fql_cube_double"] if r["mode"] == "scanned" and r["runs"] == runs)
-        loop_1 = next(r for r in results["offline_fql_cube_double"] if r["mode"] == "python-loop" and r["runs"] == 1)
-        results[f"speedup_vs_loop_{runs}_runs_total"] = round(
-            scanned["updates_per_s_total"] / loop_1["updates_per_s_total"], 2)
+    updates, loop_steps, repeats = (20, 20, 1) if quick else (1000, 500, 2)
     card = jax.devices()[0].device_kind
+    slug = "".join(c if c.isalnum() else "-" for c in card.lower()).strip("-")
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / f"train-speed-{slug}{'-quick' if quick else ''}.json"
+    results = {"offline_fql_cube_double": [], "online_fql_pointmass": []}
     record = {"card": card, "backend": jax.default_backend(), "date": datetime.date.today().isoformat(),
               "command": " ".join(["python"] + sys.argv), "quick": quick,
               "versions": {"jax": jax.__version__, "python": platform.python_version()}, "results": results}
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    slug = "".join(c if c.isalnum() else "-" for c in card.lower()).strip("-")
-    path = out / f"train-speed-{slug}{'-quick' if quick else ''}.json"
-    path.write_text(json.dumps(record, indent=2))
+
+    def save(entry: dict, group: str) -> None:
+        """Write after every measurement, so a run cut short still leaves what it measured."""
+        results[group].append(entry)
+        print(json.dumps(entry), flush=True)
+        path.write_text(json.dumps(record, indent=2))
+
+    for runs in (1, 8):
+        save(bench_offline_scanned(runs, updates, dataset_size, repeats), "offline_fql_cube_double")
+    save(bench_offline_loop(1, loop_steps, dataset_size), "offline_fql_cube_double")
+    offline = results["offline_fql_cube_double"]
+    for runs in (1, 8):
+        results[f"speedup_vs_loop_{runs}_runs_total"] = round(
+            offline[runs // 8]["updates_per_s_total"] / offline[2]["updates_per_s_total"], 2)
+    save(bench_offline_loop(8, loop_steps, dataset_size), "offline_fql_cube_double")
+    for num_envs, iterations in ((256, 2 if quick else 20), (1, 20 if quick else 500)):
+        for runs in (1, 8):
+            save(bench_online(num_envs, runs, iterations, repeats), "online_fql_pointmass")
     print(path)
 
 

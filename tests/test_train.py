@@ -68,8 +68,8 @@ def test_outputs_written(fql_run):
     assert flags["run"]["env_name"] == "pointmass-noisy-singletask-task1-v0"
     train_rows = list(csv.DictReader(open(run_dir / "train.csv")))
     assert [r["phase"] for r in train_rows].count("online") == 2 and "critic/loss" in train_rows[0]
-    critic_losses = [float(r["critic/loss"]) for r in train_rows if r["phase"] == "offline"]
-    assert np.mean(critic_losses[-3:]) < critic_losses[0]
+    flow_losses = [float(r["actor/bc_flow_loss"]) for r in train_rows if r["phase"] == "offline"]
+    assert np.mean(flow_losses[-3:]) < 0.9 * flow_losses[0], flow_losses
     assert (run_dir / "success.png").stat().st_size > 1000
     assert set(outputs.timing) >= {"compile_s", "offline_s", "online_s", "eval_s", "host_s"}
 

@@ -4,6 +4,7 @@ seeds (and sweep points) as one vmapped program, with logs, plots and resumable 
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import platform
 import time
 from pathlib import Path
@@ -37,18 +38,33 @@ class RunOutputs:
 class Run:
     """Host driver: owns the output directories, the logs, the checkpointer and the progress bar."""
 
-    def __init__(self, config: RunConfig, agent_overrides: dict | None = None, hparams: dict | None = None,
-                 run_labels: list[str] | None = None):
+    def __init__(self, config: RunConfig, agent_overrides: dict | None = None,
+                 sweep: dict[str, list[float]] | None = None):
+        """`sweep` maps sweepable agent hyper-parameters to values; their grid × the seeds run as one program."""
         config.validate()
         self.env_name = envs.canonical_name(config.env_name)
         self.config = dataclasses.replace(config, env_name=self.env_name)
         self.agent_config = configs.agent_config(config.agent, self.env_name, config.preset, agent_overrides)
-        self.hparams = hparams
-        self.labels = run_labels or [f"seed{s}" for s in self.config.seeds]
+        self._plan_runs(sweep or {})
         self.env = envs.make(self.env_name)
         dataset, self.dataset_path = load_for_env(self.env_name, self.env, self.config.dataset_path)
         self.trainer = Trainer(self.config, get_agent(config.agent), self.agent_config, self.env, dataset)
         self._choose_dirs()
+
+    def _plan_runs(self, sweep: dict[str, list[float]]) -> None:
+        """One run per (sweep point, seed): its seed, its hyper-parameters and its directory label."""
+        sweepable = get_agent(self.config.agent).Config.sweepable
+        unknown = sorted(set(sweep) - set(sweepable))
+        if unknown:
+            raise ValueError(f"{unknown} cannot be swept in one program for {self.config.agent} (sweepable: "
+                             f"{', '.join(sweepable)}); run separate programs for shape-changing settings.")
+        points = [dict(zip(sweep, values)) for values in itertools.product(*sweep.values())] or [{}]
+        self.run_seeds = [seed for _ in points for seed in self.config.seeds]
+        self.labels = ["_".join([f"{k}{v:g}" for k, v in point.items()] + [f"seed{seed}"])
+                       for point in points for seed in self.config.seeds]
+        self.hparams = ({name: np.asarray([point[name] for point in points for _ in self.config.seeds], np.float32)
+                         for name in sweep} or None)
+        self.run_points = [point for point in points for _ in self.config.seeds]
 
     # --- directories and records -------------------------------------------------------------------------------
     def _choose_dirs(self) -> None:
@@ -71,7 +87,7 @@ class Run:
 
     def _flags(self) -> dict:
         return {"run": dataclasses.asdict(self.config), "agent": dataclasses.asdict(self.agent_config),
-                "run_name": self.name, "dataset_path": str(self.dataset_path), "version": __version__,
+                "run_name": self.name, "runs": self.labels, "dataset_path": str(self.dataset_path), "version": __version__,
                 "jax": jax.__version__, "device": str(jax.devices()[0].device_kind), "host": platform.node()}
 
     def _check_resumable(self, meta: dict) -> None:
@@ -80,6 +96,8 @@ class Run:
                                                     dataclasses.asdict(self.agent_config).items()}}
         differ = sorted(k for k in now if k not in RESUME_IGNORED and
                         _jsonable(now[k]) != _jsonable(saved.get(k)))
+        if meta["flags"].get("runs") != self.labels:
+            differ.append("seeds/sweep")
         if differ:
             raise CheckpointError(f"--resume: the checkpoint in {self.checkpoint_dir} was made with other values of "
                                   f"{differ}; resume with the original flags or start a new run.")
@@ -89,18 +107,23 @@ class Run:
         """Run to the end, or return after the first checkpoint at or past step `stop_after` (a preemption)."""
         cfg, trainer = self.config, self.trainer
         checkpointer = Checkpointer(self.checkpoint_dir)
-        states = trainer.init_states(cfg.seeds, self.hparams)
+        states = trainer.init_states(self.run_seeds, self.hparams)
         bridged = False
         if cfg.resume:
             states, meta = checkpointer.restore(states)
             self._check_resumable(meta)
             bridged = meta["bridged"]
-        step = int(states.offline_step[0]) + int(states.online_step[0])
-        train_logs, eval_logs = self._open_logs(states, truncate_after=step if cfg.resume else None)
-        for d in self.run_dirs:
-            write_json(d / "flags.json", self._flags())
-
+        states = trainer.shard(states)
         timing = {"compile_s": 0.0, "offline_s": 0.0, "online_s": 0.0, "eval_s": 0.0, "checkpoint_s": 0.0}
+        step = int(states.offline_step[0]) + int(states.online_step[0])
+        timing["devices"] = trainer.num_shards
+        train_logs, eval_logs = self._open_logs(states, truncate_after=step if cfg.resume else None)
+        for d, seed, point in zip(self.run_dirs, self.run_seeds, self.run_points):
+            flags = self._flags()
+            flags["seed"] = seed
+            flags["agent"].update(point)
+            write_json(d / "flags.json", flags)
+
         start = time.perf_counter()
         total = cfg.offline_steps + cfg.online_steps
         bar = tqdm(total=total, initial=step, disable=not cfg.progress, unit="step", dynamic_ncols=True)
@@ -124,7 +147,7 @@ class Run:
             t = time.perf_counter()
             offline, online = int(states.offline_step[0]), int(states.online_step[0])
             keys = jax.vmap(lambda s: jax.random.fold_in(jax.random.PRNGKey(s), 10_000_019 + offline + online))(
-                np.asarray(cfg.seeds))
+                np.asarray(self.run_seeds))
             results = jax.device_get(trainer.evaluate(states.agent, keys))
             timing["eval_s"] += time.perf_counter() - t
             rows = []
@@ -168,7 +191,7 @@ class Run:
                 return stopped()
 
         if not bridged:
-            states = trainer.seed_online_buffer(states, cfg.seeds)
+            states = trainer.shard(trainer.seed_online_buffer(states, self.run_seeds))
             bridged = True
             if save(states, True):
                 return stopped()
@@ -199,7 +222,7 @@ class Run:
             final_rows = [log.rows()[-1] for log in eval_logs]
         checkpointer.close()
         timing["total_s"] = time.perf_counter() - start
-        timing["host_s"] = timing["total_s"] - sum(v for k, v in timing.items() if k != "total_s")
+        timing["host_s"] = timing["total_s"] - sum(v for k, v in timing.items() if k.endswith("_s") and k != "total_s")
         self._plot(eval_logs)
         for d in self.run_dirs:
             write_json(d / "timing.json", timing)
@@ -260,5 +283,6 @@ def _jsonable(value):
     return list(value) if isinstance(value, tuple) else value
 
 
-def train(config: RunConfig, agent_overrides: dict | None = None) -> RunOutputs:
-    return Run(config, agent_overrides).run()
+def train(config: RunConfig, agent_overrides: dict | None = None,
+          sweep: dict[str, list[float]] | None = None) -> RunOutputs:
+    return Run(config, agent_overrides, sweep).run()

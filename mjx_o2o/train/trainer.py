@@ -12,6 +12,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 from flax import struct
+from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from envs.base import Env, State, wrap_for_eval, wrap_for_training
 from mjx_o2o.agents.common import AgentState
@@ -62,6 +63,7 @@ class Trainer:
             raise ValueError(f"--offline-data {self.num_retained} exceeds --replay-buffer-capacity "
                              f"{config.buffer_capacity}; raise the capacity.")
         self.batch_size = agent_config.batch_size
+        self.num_shards = 1  # devices the run axis is spread over (see `shard`)
         batched = lambda f, **kw: jax.jit(jax.vmap(f, in_axes=(0, None)), **kw)
         self.offline_chunk = batched(self._offline_chunk)
         self.online_chunk = batched(lambda run, off: self._online_chunk(run, off, update=True))
@@ -83,6 +85,23 @@ class Trainer:
     def init_states(self, seeds, hparams: dict | None = None) -> RunState:
         """One RunState per run, stacked; `hparams` maps a sweepable name to one value per run."""
         return jax.jit(jax.vmap(self.init_state))(jnp.asarray(seeds, jnp.int32), hparams)
+
+    def shard(self, states: RunState) -> RunState:
+        """Spread the run axis over all visible devices (the offline data is replicated); jit then partitions
+        every chunk by runs. With one device, or a run count the devices do not divide, nothing moves."""
+        devices = jax.devices()
+        num_runs = int(states.rng.shape[0])
+        self.num_shards = 1
+        if len(devices) == 1:
+            return states
+        if num_runs % len(devices):
+            print(f"[mjx_o2o] {num_runs} runs do not split over {len(devices)} devices; running on one device. "
+                  "Use a multiple of the device count to shard.", flush=True)
+            return states
+        mesh = Mesh(np.asarray(devices), ("runs",))
+        self.num_shards = len(devices)
+        self.offline_buffer = jax.device_put(self.offline_buffer, NamedSharding(mesh, PartitionSpec()))
+        return jax.device_put(states, NamedSharding(mesh, PartitionSpec("runs")))
 
     def seed_online_buffer(self, states: RunState, seeds) -> RunState:
         """Copy `num_retained` offline transitions (from uniformly chosen whole episodes) into each online buffer."""
