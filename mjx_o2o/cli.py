@@ -111,6 +111,27 @@ def train(
 app.command("sweep", help="Same as train; give comma-separated hyper-parameter values to sweep them.")(train)
 
 
+@app.command("eval")
+def eval_run(
+    path: str = typer.Argument(..., help="a run dir (exp/<group>/<env>/<run>) or a checkpoint dir"),
+    sim: str = typer.Option("mjx", "--sim", help="mjx: our env, the trainer's jitted evaluation; ogbench: the "
+                            "ogbench package's own CPU env"),
+    episodes: Optional[int] = typer.Option(None, "--episodes", help="default: the run's --eval-episodes"),
+    workers: Optional[int] = typer.Option(None, "--workers", help="ogbench processes (default: CPU cores)"),
+    step: str = typer.Option("latest", "--step", help="latest, or a checkpointed step"),
+    deterministic: Optional[bool] = typer.Option(None, "--deterministic/--stochastic",
+                                                 help="default: as the run evaluated"),
+    run: Optional[str] = typer.Option(None, "--run", help="run label (seed0, alpha0.3_seed1) in a checkpoint dir"),
+):
+    """Evaluate a trained policy again and append the result to the run dir's eval_ogbench.csv."""
+    from mjx_o2o.evaluate import evaluate_run
+
+    row = evaluate_run(path, sim=sim, episodes=episodes, workers=workers, step=step, deterministic=deterministic,
+                       run_label=run)
+    typer.echo(f"{sim} step {row['step']}: success {row['success_rate']:.3f}, return {row['episode_return']:.2f}, "
+               f"length {row['episode_length']:.1f} over {row['episodes']} episodes -> {row['results_file']}")
+
+
 @data_app.command("generate")
 def data_generate(
     env: str = typer.Option(..., "--env", "--env_name", help="a dataset name (cube-single-play-v0) or env name"),
