@@ -1,0 +1,83 @@
+"""`mjx-o2o eval`: the MJX path reproduces the run's own evaluation from its checkpoint, the ogbench path rolls
+episodes in ogbench's CPU env over worker processes, and bad input ends in one clear error."""
+
+import csv
+
+import jax
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+import configs
+from mjx_o2o.agents import get_agent
+from mjx_o2o.checkpoint import Checkpointer
+from mjx_o2o.cli import app
+from mjx_o2o.evaluate import (RESULTS_FILE, EvalError, build_trainer, evaluate_ogbench, evaluate_run,
+                              load_agent_state, locate_run)
+from mjx_o2o.train.run import train
+
+
+@pytest.fixture(scope="module")
+def pointmass_run(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("eval")
+    config = configs.run_config(preset="test", env_name="pointmass", agent="fql", offline_steps=500, online_steps=0,
+                                eval_interval=500, save_interval=500, exp_dir=str(tmp / "exp"),
+                                checkpoint_dir=str(tmp / "ckpt"), progress=False)
+    return train(config)
+
+
+def _rows(path):
+    with open(path) as f:
+        return list(csv.DictReader(f))
+
+
+def test_loads_exactly_the_final_checkpointed_parameters(pointmass_run):
+    ref = locate_run(pointmass_run.run_dirs[0])
+    assert ref.checkpoint_dir == pointmass_run.checkpoint_dir and ref.label == "seed0"
+    trainer = build_trainer(ref)
+    loaded = load_agent_state(trainer, ref, 500)
+    saved, _ = Checkpointer(ref.checkpoint_dir).restore(trainer.init_states([0]))
+    for a, b in zip(jax.tree.leaves(loaded.params), jax.tree.leaves(saved.agent.params)):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b)[0])
+
+
+def test_mjx_eval_reproduces_the_runs_final_eval_and_appends_rows(pointmass_run):
+    run_dir = pointmass_run.run_dirs[0]
+    final = _rows(run_dir / "eval.csv")[-1]
+    first = evaluate_run(run_dir, sim="mjx")
+    for name in ("success_rate", "episode_return", "episode_length"):
+        assert first[name] == pytest.approx(float(final[f"eval/{name}"]), abs=1e-6)
+    evaluate_run(pointmass_run.checkpoint_dir, sim="mjx", episodes=4, step=500)
+    rows = _rows(run_dir / RESULTS_FILE)
+    assert [(r["sim"], r["step"], r["episodes"]) for r in rows] == [("mjx", "500", "16"), ("mjx", "500", "4")]
+
+
+def test_bad_input_gets_one_line_errors(pointmass_run, tmp_path):
+    run_dir = pointmass_run.run_dirs[0]
+    cases = [(dict(path=run_dir, sim="ogbench"), "no ogbench counterpart; evaluate it with --sim mjx"),
+             (dict(path=tmp_path / "missing"), "is not a directory"),
+             (dict(path=tmp_path), "neither flags.json"),
+             (dict(path=run_dir, step="123"), r"steps \[500\]"),
+             (dict(path=run_dir, sim="brax"), "choose one of mjx, ogbench")]
+    for kwargs, message in cases:
+        with pytest.raises(EvalError, match=message) as err:
+            evaluate_run(**kwargs)
+        assert "\n" not in str(err.value)
+
+
+def test_cli_eval_prints_the_result(pointmass_run):
+    result = CliRunner().invoke(app, ["eval", str(pointmass_run.run_dirs[0]), "--episodes", "2", "--deterministic"])
+    assert result.exit_code == 0, result.output
+    assert "mjx step 500: success" in result.output and RESULTS_FILE in result.output
+
+
+def test_ogbench_workers_roll_cube_episodes_with_a_fresh_policy():
+    agent = get_agent("fql")
+    agent_config = configs.agent_config("fql", "cube-single", preset="test")
+    state = agent.init(jax.random.PRNGKey(0), 28, 5, agent_config)
+    stats = evaluate_ogbench("cube-single-play-singletask-task1-v0", "fql", state, observation_size=28,
+                             episodes=3, workers=2, seed=0, deterministic=False, max_steps=5)
+    assert stats["episodes"] == 3
+    assert 0.0 <= stats["success_rate"] <= 1.0
+    assert stats["episode_length"] == 5.0
+    assert np.isfinite(stats["episode_return"]) and -5.0 <= stats["episode_return"] <= 0.0
