@@ -125,3 +125,12 @@ def test_mixture_takes_the_offline_fraction():
 def test_from_arrays_refuses_overflow():
     with pytest.raises(ValueError, match="capacity"):
         replay.from_arrays({k: np.asarray(v) for k, v in _transitions(0, 8).items()}, capacity=4)
+
+
+def test_dataset_of_another_env_is_refused(tmp_path, pointmass):
+    from mjx_o2o.data.datasets import load_for_env
+
+    raw = _episodes(obs_dim=6)
+    np.savez(tmp_path / "other.npz", **raw)
+    with pytest.raises(DatasetError, match="obs/action dims 6/2 but the env expects 4/2"):
+        load_for_env("pointmass", pointmass, dataset_path=tmp_path / "other.npz")

@@ -19,6 +19,8 @@ import jax.numpy as jnp
 import optax
 from flax import struct
 
+from mjx_o2o.agents.networks import polyak
+
 
 @struct.dataclass
 class AgentState:
@@ -56,6 +58,16 @@ def gradient_step(state: AgentState, loss_fn: Callable[[dict], tuple[jax.Array, 
     params = optax.apply_updates(state.params, updates)
     metrics = {**metrics, "total_loss": loss, "grad_norm": optax.global_norm(grads)}
     return state.replace(params=params, opt_state=opt_state, step=state.step + 1), metrics
+
+
+def update_targets(state: AgentState, tau: float) -> AgentState:
+    """Polyak-average every target network toward its online network."""
+    return state.replace(target_params={k: polyak(v, state.params[k], tau) for k, v in state.target_params.items()})
+
+
+def ensemble_td_loss(qs: jax.Array, target_q: jax.Array) -> jax.Array:
+    """Σ_i E[(Q_i − y)²] over the critic ensemble (axis 0), the seed's critic loss."""
+    return jnp.sum(jnp.mean((qs - target_q) ** 2, axis=-1))
 
 
 def aggregate(qs: jax.Array, how: str) -> jax.Array:

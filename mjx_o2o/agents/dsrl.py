@@ -1,7 +1,7 @@
 """DSRL as in QAM (seed §4.4): RL in the noise space of a BC flow that is itself trained.
 
 Networks: an action critic Q (ensemble), a latent critic Q^z(s, w) over flow noise w, a flow-matching BC policy
-with an EMA target π̄^BC (polyak, rate `tau`), and a tanh-Gaussian latent policy π^z(s) with a learned entropy
+with an EMA target π̄^BC (rate `tau`), and a tanh-Gaussian latent policy π^z(s) with a learned entropy
 coefficient. The latent policy's output z ∈ [−1, 1]^|A| is scaled by σ_z = `noise_scale` before it reaches
 the flow, as in the seed's equations and QAM's code: w = σ_z·z and a = π̄^BC(s, w).
 - Q: y = r + γ·mask·mean_j Q̄_j(s', π̄^BC(s', σ_z z')), z' ~ π^z(s').
@@ -20,8 +20,9 @@ from typing import ClassVar
 import jax
 import jax.numpy as jnp
 
-from mjx_o2o.agents.common import AgentState, aggregate, create_state, gradient_step
-from mjx_o2o.agents.networks import (Ensemble, TanhGaussian, VectorField, euler_flow, flow_matching_loss, polyak,
+from mjx_o2o.agents.common import (AgentState, aggregate, create_state, ensemble_td_loss, gradient_step,
+                                    update_targets)
+from mjx_o2o.agents.networks import (Ensemble, TanhGaussian, VectorField, euler_flow, flow_matching_loss,
                                      tanh_gaussian_sample)
 
 
@@ -93,7 +94,7 @@ def update(state: AgentState, batch: dict, rng: jax.Array) -> tuple[AgentState, 
 
     def loss_fn(params):
         qs = nets["critic"].apply(params["critic"], obs, actions)
-        critic_loss = jnp.sum(jnp.mean((qs - target_q) ** 2, axis=-1))
+        critic_loss = ensemble_td_loss(qs, target_q)
 
         distill_target = aggregate(nets["critic"].apply(jax.lax.stop_gradient(params["critic"]), obs,
                                                         distill_actions), "mean")
@@ -117,9 +118,7 @@ def update(state: AgentState, batch: dict, rng: jax.Array) -> tuple[AgentState, 
         return critic_loss + latent_critic_loss + bc_flow_loss + latent_actor_loss + entropy_loss, metrics
 
     state, metrics = gradient_step(state, loss_fn)
-    state = state.replace(target_params={
-        "critic": polyak(state.target_params["critic"], state.params["critic"], config.tau),
-        "bc_flow": polyak(state.target_params["bc_flow"], state.params["bc_flow"], config.tau)})
+    state = update_targets(state, config.tau)
     return state, metrics
 
 

@@ -15,8 +15,9 @@ from typing import ClassVar
 import jax
 import jax.numpy as jnp
 
-from mjx_o2o.agents.common import AgentState, aggregate, create_state, gradient_step
-from mjx_o2o.agents.networks import MLP, Ensemble, VectorField, euler_flow, flow_matching_loss, polyak
+from mjx_o2o.agents.common import (AgentState, aggregate, create_state, ensemble_td_loss, gradient_step,
+                                    update_targets)
+from mjx_o2o.agents.networks import MLP, Ensemble, VectorField, euler_flow, flow_matching_loss
 
 
 @dataclasses.dataclass(frozen=True)
@@ -71,7 +72,7 @@ def update(state: AgentState, batch: dict, rng: jax.Array) -> tuple[AgentState, 
         next_v = nets["value"].apply(jax.lax.stop_gradient(params["value"]), batch["next_observations"])[..., 0]
         target_q = batch["rewards"] + config.discount * batch["masks"] * next_v
         qs = nets["critic"].apply(params["critic"], obs, actions)
-        critic_loss = jnp.sum(jnp.mean((qs - target_q) ** 2, axis=-1))
+        critic_loss = ensemble_td_loss(qs, target_q)
 
         v = nets["value"].apply(params["value"], obs)[..., 0]
         value_loss = expectile_loss(v - target_q_data, state.hparams["expectile"])
@@ -83,8 +84,7 @@ def update(state: AgentState, batch: dict, rng: jax.Array) -> tuple[AgentState, 
         return critic_loss + value_loss + bc_flow_loss, metrics
 
     state, metrics = gradient_step(state, loss_fn)
-    state = state.replace(target_params={"critic": polyak(state.target_params["critic"], state.params["critic"],
-                                                          config.tau)})
+    state = update_targets(state, config.tau)
     return state, metrics
 
 

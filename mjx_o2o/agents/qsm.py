@@ -21,8 +21,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from mjx_o2o.agents.common import AgentState, aggregate, create_state, gradient_step
-from mjx_o2o.agents.networks import Ensemble, VectorField, polyak
+from mjx_o2o.agents.common import (AgentState, aggregate, create_state, ensemble_td_loss, gradient_step,
+                                    update_targets)
+from mjx_o2o.agents.networks import Ensemble, VectorField
 
 COSINE_OFFSET = 0.008
 MAX_BETA = 0.999
@@ -146,7 +147,7 @@ def update(state: AgentState, batch: dict, rng: jax.Array) -> tuple[AgentState, 
 
     def loss_fn(params):
         qs = nets["critic"].apply(params["critic"], obs, actions)
-        critic_loss = jnp.sum(jnp.mean((qs - target_q) ** 2, axis=-1))
+        critic_loss = ensemble_td_loss(qs, target_q)
 
         eps = _eps(state, params["eps"], obs, noisy_actions, t.astype(jnp.float32))
         qsm_loss = jnp.mean((eps - qsm_target) ** 2)
@@ -158,8 +159,7 @@ def update(state: AgentState, batch: dict, rng: jax.Array) -> tuple[AgentState, 
         return critic_loss + actor_loss, metrics
 
     state, metrics = gradient_step(state, loss_fn)
-    state = state.replace(target_params={"critic": polyak(state.target_params["critic"], state.params["critic"],
-                                                          config.tau)})
+    state = update_targets(state, config.tau)
     return state, metrics
 
 

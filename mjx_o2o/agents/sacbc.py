@@ -13,8 +13,9 @@ from typing import ClassVar
 import jax
 import jax.numpy as jnp
 
-from mjx_o2o.agents.common import AgentState, aggregate, create_state, gradient_step
-from mjx_o2o.agents.networks import Ensemble, TanhGaussian, polyak, tanh_gaussian_sample
+from mjx_o2o.agents.common import (AgentState, aggregate, create_state, ensemble_td_loss, gradient_step,
+                                    update_targets)
+from mjx_o2o.agents.networks import Ensemble, TanhGaussian, tanh_gaussian_sample
 
 
 @dataclasses.dataclass(frozen=True)
@@ -65,7 +66,7 @@ def update(state: AgentState, batch: dict, rng: jax.Array) -> tuple[AgentState, 
 
     def loss_fn(params):
         qs = nets["critic"].apply(params["critic"], obs, actions)
-        critic_loss = jnp.sum(jnp.mean((qs - target_q) ** 2, axis=-1))
+        critic_loss = ensemble_td_loss(qs, target_q)
 
         pi_actions, log_prob = tanh_gaussian_sample(*nets["actor"].apply(params["actor"], obs), pi_rng)
         q_pi = aggregate(nets["critic"].apply(jax.lax.stop_gradient(params["critic"]), obs, pi_actions), "mean")
@@ -80,8 +81,7 @@ def update(state: AgentState, batch: dict, rng: jax.Array) -> tuple[AgentState, 
         return critic_loss + actor_loss + entropy_loss, metrics
 
     state, metrics = gradient_step(state, loss_fn)
-    state = state.replace(target_params={"critic": polyak(state.target_params["critic"], state.params["critic"],
-                                                          config.tau)})
+    state = update_targets(state, config.tau)
     return state, metrics
 
 

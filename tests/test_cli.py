@@ -1,0 +1,57 @@
+"""The console entry point: course flag aliases reach the run config; bad input ends in one line, exit code 2."""
+
+import subprocess
+import sys
+
+import pytest
+from typer.testing import CliRunner
+
+from mjx_o2o import cli
+
+
+def test_course_flags_reach_the_run(monkeypatch):
+    seen = {}
+
+    def fake_train(config, agent_overrides, sweep):
+        seen.update(config=config, overrides=agent_overrides, sweep=sweep)
+        raise SystemExit(0)
+
+    monkeypatch.setattr("mjx_o2o.train.run.train", fake_train)
+    result = CliRunner().invoke(cli.app, [
+        "train", "--base_config", "sacbc", "--env_name", "pointmass", "--seed", "3", "--run_group", "g",
+        "--offline_training_steps", "1000", "--online_training_steps", "500", "--alpha", "30",
+        "--log_interval", "500", "--eval_interval", "500", "--num_eval_trajectories", "20",
+        "--replay_buffer_capacity", "1234", "--offline_data", "-1", "--wsrl_steps", "500"])
+    assert result.exit_code == 0, result.output
+    config = seen["config"]
+    assert (config.agent, config.env_name, config.seeds, config.run_group) == ("sacbc", "pointmass", (3,), "g")
+    assert (config.offline_steps, config.online_steps, config.eval_episodes) == (1000, 500, 20)
+    assert (config.buffer_capacity, config.offline_data, config.wsrl_steps) == (1234, -1, 500)
+    assert seen["overrides"] == {"alpha": 30.0} and seen["sweep"] == {}
+
+
+def test_sweep_values_become_a_grid(monkeypatch):
+    seen = {}
+
+    def fake_train(config, agent_overrides, sweep):
+        seen.update(sweep=sweep, seeds=config.seeds)
+        raise SystemExit(0)
+
+    monkeypatch.setattr("mjx_o2o.train.run.train", fake_train)
+    result = CliRunner().invoke(cli.app, ["sweep", "--agent", "fql", "--env", "pointmass",
+                                          "--alpha", "30,100,300", "--seeds", "0,1"])
+    assert result.exit_code == 0, result.output
+    assert seen == {"sweep": {"alpha": [30.0, 100.0, 300.0]}, "seeds": (0, 1)}
+
+
+@pytest.mark.parametrize("args, message", [
+    (["train", "--agent", "td3", "--env", "pointmass"], "error: Unknown agent 'td3'"),
+    (["train", "--env", "cube-triple"], "error: Unknown env 'cube-triple'"),
+    (["train", "--agent", "fql", "--env", "pointmass", "--log-interval", "300"], "must be a multiple"),
+])
+def test_bad_input_is_one_line(args, message):
+    result = subprocess.run([sys.executable, "-m", "mjx_o2o.cli", *args], capture_output=True, text=True,
+                            timeout=300)
+    assert result.returncode == 2
+    lines = [line for line in result.stderr.splitlines() if line.startswith("error:")]
+    assert len(lines) == 1 and message in lines[0]
