@@ -215,8 +215,8 @@ def rollout_episodes(task: RolloutTask) -> list[dict[str, float]]:
         key = jax.random.fold_in(jax.random.PRNGKey(task.seed), episode_id)
         episode_return, length, done = 0.0, 0, False
         while not done:
-            action = np.clip(np.asarray(act(agent_state, jnp.asarray(obs, jnp.float32), jax.random.fold_in(key, length))), -1, 1)
-            obs, reward, terminated, truncated, info = env.step(action)
+            action = act(agent_state, jnp.asarray(obs, jnp.float32), jax.random.fold_in(key, length))
+            obs, reward, terminated, truncated, info = env.step(np.clip(np.asarray(action), -1, 1))
             episode_return, length = episode_return + float(reward), length + 1
             done = terminated or truncated or (task.max_steps is not None and length >= task.max_steps)
         episodes.append({"success": float(info["success"]), "episode_return": episode_return,
