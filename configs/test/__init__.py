@@ -7,11 +7,11 @@ AGENT_OVERRIDES = {
 }
 
 RUN_OVERRIDES = dict(
-    offline_steps=3_000,
+    offline_steps=6_000,
     online_steps=1_000,
     log_interval=500,
-    eval_interval=1_000,
-    save_interval=1_000,
+    eval_interval=2_000,
+    save_interval=2_000,
     eval_episodes=16,
     num_envs=4,
 )
