@@ -1,4 +1,5 @@
-"""`mjx-o2o`: train (offline → online → eval), data generate. The course's flag names are accepted as aliases."""
+"""`mjx-o2o`: train / sweep (offline → online → eval), eval (MJX or OGBench CPU env), data generate. The course's flag
+names are accepted as aliases."""
 
 from __future__ import annotations
 
