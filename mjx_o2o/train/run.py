@@ -162,29 +162,35 @@ class Run:
 
         compiled = {}
 
-        def compiled_chunk(kind, fn, states):
+        def compiled_chunk(phase, fn, states):
             """Ahead-of-time compile each chunk once, so compile time is measured apart from run time."""
-            if kind not in compiled:
+            if phase not in compiled:
                 t = time.perf_counter()
-                compiled[kind] = fn.lower(states, trainer.offline_buffer).compile()
+                compiled[phase] = fn.lower(states, trainer.offline_buffer).compile()
                 timing["compile_s"] += time.perf_counter() - t
-            return compiled[kind]
+            return compiled[phase]
+
+        def advance(states, phase, fn):
+            """One compiled chunk of `log_interval` steps, then the host's logging, NaN check and progress."""
+            chunk = compiled_chunk(phase, fn, states)
+            t = time.perf_counter()
+            states, metrics = chunk(states, trainer.offline_buffer)
+            metrics = jax.device_get(metrics)
+            elapsed = time.perf_counter() - t
+            timing[f"{'offline' if phase == 'offline' else 'online'}_s"] += elapsed
+            step = int(states.offline_step[0]) + int(states.online_step[0])
+            self._check_finite(metrics, step - cfg.log_interval, checkpointer)
+            self._log_train(train_logs, metrics, step, phase, cfg.log_interval / elapsed, start)
+            bar.update(cfg.log_interval)
+            bar.set_postfix(phase=phase, success=last_success, refresh=False)
+            return states
 
         if step == 0:
             evaluate(states, "offline")
         final_rows = None
         while int(states.offline_step[0]) < cfg.offline_steps:
-            chunk = compiled_chunk("offline", trainer.offline_chunk, states)
-            t = time.perf_counter()
-            states, metrics = chunk(states, trainer.offline_buffer)
-            metrics = jax.device_get(metrics)
-            elapsed = time.perf_counter() - t
-            timing["offline_s"] += elapsed
+            states = advance(states, "offline", trainer.offline_chunk)
             step = int(states.offline_step[0])
-            self._check_finite(metrics, step - cfg.log_interval, checkpointer)
-            self._log_train(train_logs, metrics, step, "offline", cfg.log_interval / elapsed, start)
-            bar.update(cfg.log_interval)
-            bar.set_postfix(phase="offline", success=last_success, refresh=False)
             if step % cfg.eval_interval == 0 or step == cfg.offline_steps:
                 final_rows = evaluate(states, "offline")
             if step % cfg.save_interval == 0 and step < cfg.offline_steps and save(states, False):
@@ -197,21 +203,11 @@ class Run:
                 return stopped()
 
         while int(states.online_step[0]) < cfg.online_steps:
-            warmup = int(states.online_step[0]) < cfg.wsrl_steps
-            chunk = (compiled_chunk("warmup", trainer.warmup_chunk, states) if warmup
-                     else compiled_chunk("online", trainer.online_chunk, states))
-            t = time.perf_counter()
-            states, metrics = chunk(states, trainer.offline_buffer)
-            metrics = jax.device_get(metrics)
-            elapsed = time.perf_counter() - t
-            timing["online_s"] += elapsed
+            if int(states.online_step[0]) < cfg.wsrl_steps:
+                states = advance(states, "warmup", trainer.warmup_chunk)
+            else:
+                states = advance(states, "online", trainer.online_chunk)
             online = int(states.online_step[0])
-            step = cfg.offline_steps + online
-            self._check_finite(metrics, step - cfg.log_interval, checkpointer)
-            self._log_train(train_logs, metrics, step, "warmup" if warmup else "online",
-                            cfg.log_interval / elapsed, start)
-            bar.update(cfg.log_interval)
-            bar.set_postfix(phase="online", success=last_success, refresh=False)
             if online % cfg.eval_interval == 0 or online == cfg.online_steps:
                 final_rows = evaluate(states, "online")
             if (online % cfg.save_interval == 0 or online == cfg.online_steps) and save(states, True):
