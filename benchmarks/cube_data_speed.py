@@ -43,14 +43,12 @@ def mjx_throughput(scene: str, batch: int, steps: int) -> dict:
     compiled = collect.lower(keys).compile()
     compile_s = time.time() - started
     started = time.time()
-    records = jax.block_until_ready(compiled(keys))
+    jax.block_until_ready(compiled(keys))
     elapsed = time.time() - started
-    done = records["oracle/subtask_done"]
     stats = jax.devices()[0].memory_stats() or {}
     return {"backend": "mjx", "scene": scene, "batch": batch, "steps": steps,
             "transitions_per_s": batch * steps / elapsed, "call_s": elapsed,
-            "compile_s": compile_s, "peak_memory_gb": stats.get("peak_bytes_in_use", 0) / 2**30,
-            "subtask_success": float(records["oracle/subtask_success"].sum() / max(1, done.sum()))}
+            "compile_s": compile_s, "peak_memory_gb": stats.get("peak_bytes_in_use", 0) / 2**30}
 
 
 def cpu_throughput(scene: str, workers: int, episodes: int, steps: int) -> dict:

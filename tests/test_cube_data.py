@@ -230,3 +230,12 @@ def test_cli_generates_reference_data_and_refuses_to_overwrite(tmp_path):
     assert read_npz(tmp_path / "cube-single-play-v0.npz")["terminals"].sum() == 2
     again = CliRunner().invoke(app, command)
     assert isinstance(again.exception, FileExistsError) and "--overwrite" in str(again.exception)
+
+
+def test_auto_backend_uses_the_cheap_one_for_the_machine():
+    from mjx_o2o.data.generate import resolve_backend
+
+    assert jax.default_backend() == "cpu"
+    assert resolve_backend("auto", "cube-double") == "ogbench-cpu"  # C MuJoCo beats MJX on a CPU
+    assert resolve_backend("auto", "pointmass") == "mjx"  # no ogbench collector for it
+    assert resolve_backend("mjx", "cube-single") == "mjx"
