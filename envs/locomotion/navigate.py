@@ -1,0 +1,119 @@
+"""OGBench's antsoccer-arena 'navigate' data: two experts take turns, all episodes at once inside `jit`.
+
+Per episode (OGBench's `generate_antsoccer.py`, navigate mode): ant, ball and goal start in three distinct
+random free cells (± 1 noise each). Every step the ant walks to the ball while it is more than 2 away, else
+dribbles it toward the goal (pulled to ≤ 10 from the ball: the dribbler's virtual goal); the expert's
+deterministic action gets N(0, 0.2) noise and is clipped to [-1, 1]. When the ball is at the goal (OGBench's
+'pre' success: the state before the action) a new goal is drawn (random free cell ± 1). When the ant has moved
+less than 2 from every one of its last 150 positions (after step 150), it walks to a random cell centre
+instead until within 0.5 of it (the stuck detector). Episodes never terminate early: `terminals` marks each
+episode's last step, as in OGBench's 1000 × 1001 dataset.
+
+The experts are `(apply_fn, params)` pairs, `apply_fn(params, obs) -> action`; by default they are loaded from
+the directory `mjx-o2o experts train` wrote ($MJX_O2O_EXPERTS, else checkpoints/experts), the one place where
+this package reaches into `mjx_o2o` (lazily: the experts are learned policies).
+"""
+
+from __future__ import annotations
+
+from functools import partial
+from pathlib import Path
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from envs.locomotion.antsoccer import AGENT_XY, BALL_XY, GOAL_TOLERANCE, XY_NOISE, AntSoccerEnv
+from envs.locomotion.expert_tasks import FREE_CELLS, cells_to_xy, dribbler_observation, dribbler_success, \
+    place_in_arena, random_cell_xy, walker_observation
+
+WALK_TO_BALL, DRIBBLE, WALK_TO_VIRTUAL_GOAL = 0, 1, 2
+ACTION_NOISE = 0.2
+DRIBBLE_DISTANCE = 2.0  # dribble once the ant is within this of the ball
+STUCK_WINDOW = 150  # steps of position history the stuck detector looks at
+STUCK_RADIUS = 2.0
+
+
+def select_mode(agent_xy: jax.Array, ball_xy: jax.Array, has_virtual_goal: jax.Array) -> jax.Array:
+    """Which expert acts: walk to the virtual goal if one is set, else walk to a ball > 2 away, else dribble."""
+    far = jnp.linalg.norm(agent_xy - ball_xy, axis=-1) > DRIBBLE_DISTANCE
+    return jnp.where(has_virtual_goal, WALK_TO_VIRTUAL_GOAL, jnp.where(far, WALK_TO_BALL, DRIBBLE))
+
+
+def is_stuck(step: jax.Array, recent_xy: jax.Array, next_xy: jax.Array, has_virtual_goal: jax.Array) -> jax.Array:
+    """OGBench's stuck test: past step 150, no virtual goal, and the new position within 2 of all of the last 150."""
+    within = jnp.max(jnp.linalg.norm(recent_xy - next_xy, axis=-1)) <= STUCK_RADIUS
+    return (step > STUCK_WINDOW) & ~has_virtual_goal & within
+
+
+def start_positions(rng: jax.Array) -> tuple[jax.Array, jax.Array, jax.Array]:
+    """(agent, ball, goal) xy: three distinct free cells, each centre + U(±1)."""
+    cell_rng, noise_rng = jax.random.split(rng)
+    cells = FREE_CELLS[jax.random.choice(cell_rng, FREE_CELLS.shape[0], (3,), replace=False)]
+    xy = cells_to_xy(cells) + jax.random.uniform(noise_rng, (3, 2), minval=-XY_NOISE, maxval=XY_NOISE)
+    return xy[0], xy[1], xy[2]
+
+
+@partial(jax.jit, static_argnums=(0, 1, 4, 5))
+def rollout_episodes(env: AntSoccerEnv, apply_fns: tuple, params: tuple, rng: jax.Array, num_episodes: int,
+                     steps_per_episode: int) -> dict[str, jax.Array]:
+    """[episodes, steps] arrays of observations, actions, qpos, qvel and the acting mode (`select_mode`)."""
+    walker_apply, dribbler_apply = apply_fns
+    walker_params, dribbler_params = params
+
+    def episode(rng):
+        rng, start_rng, place_rng = jax.random.split(rng, 3)
+        agent_xy, ball_xy, goal_xy = start_positions(start_rng)
+        state = place_in_arena(env, place_rng, agent_xy, ball_xy)
+        carry = (state, goal_xy, jnp.zeros(2), jnp.zeros((), bool), jnp.zeros((STUCK_WINDOW, 2)), rng)
+
+        def body(carry, step):
+            state, goal_xy, virtual_goal_xy, has_virtual_goal, recent_xy, rng = carry
+            rng, noise_rng, goal_rng, virtual_rng = jax.random.split(rng, 4)
+            raw_obs, qpos = state.obs, state.data.qpos
+            mode = select_mode(qpos[AGENT_XY], qpos[BALL_XY], has_virtual_goal)
+            walk_target = jnp.where(mode == WALK_TO_VIRTUAL_GOAL, virtual_goal_xy, qpos[BALL_XY])
+            walk = walker_apply(walker_params, walker_observation(raw_obs, walk_target))
+            dribble = dribbler_apply(dribbler_params, dribbler_observation(raw_obs, goal_xy))
+            action = jnp.where(mode == DRIBBLE, dribble, walk)
+            action = jnp.clip(action + ACTION_NOISE * jax.random.normal(noise_rng, action.shape), -1.0, 1.0)
+            success = dribbler_success(qpos, goal_xy)
+            next_state = env.step(state, action)
+            next_xy = next_state.data.qpos[AGENT_XY]
+            has_virtual_goal = has_virtual_goal & (jnp.linalg.norm(virtual_goal_xy - next_xy) > GOAL_TOLERANCE)
+            goal_xy = jnp.where(success, random_cell_xy(goal_rng, XY_NOISE), goal_xy)
+            stuck = is_stuck(step, recent_xy, next_xy, has_virtual_goal)
+            virtual_goal_xy = jnp.where(stuck, random_cell_xy(virtual_rng, 0.0), virtual_goal_xy)
+            recent_xy = recent_xy.at[step % STUCK_WINDOW].set(qpos[AGENT_XY])
+            carry = (next_state, goal_xy, virtual_goal_xy, has_virtual_goal | stuck, recent_xy, rng)
+            return carry, {"observations": raw_obs, "actions": action, "qpos": qpos, "qvel": state.data.qvel,
+                           "modes": mode}
+
+        _, steps = jax.lax.scan(body, carry, jnp.arange(steps_per_episode))
+        return steps
+
+    return jax.vmap(episode)(jax.random.split(rng, num_episodes))
+
+
+def collect_dataset(env: AntSoccerEnv, rng: jax.Array, num_episodes: int, steps_per_episode: int,
+                    experts: dict | str | Path | None = None) -> dict[str, np.ndarray]:
+    """OGBench-format arrays of `num_episodes` × `steps_per_episode` navigate steps.
+
+    `experts`: {"walker": (apply_fn, params), "dribbler": (apply_fn, params)}, or a directory of trained
+    experts, or None for $MJX_O2O_EXPERTS / checkpoints/experts.
+    """
+    if not isinstance(env, AntSoccerEnv):
+        raise ValueError(f"the navigate collector drives the antsoccer arena, not {type(env).__name__}; make it "
+                         "with envs.make('antsoccer-arena').")
+    if not isinstance(experts, dict):
+        from mjx_o2o.experts import load_experts
+
+        experts = load_experts(experts)
+    (walker_apply, walker_params), (dribbler_apply, dribbler_params) = experts["walker"], experts["dribbler"]
+    steps = rollout_episodes(env, (walker_apply, dribbler_apply), (walker_params, dribbler_params), rng,
+                             num_episodes, steps_per_episode)
+    flat = lambda key: np.asarray(steps[key], np.float32).reshape(num_episodes * steps_per_episode, -1)
+    terminals = np.zeros((num_episodes, steps_per_episode), bool)
+    terminals[:, -1] = True
+    return {"observations": flat("observations"), "actions": flat("actions"), "terminals": terminals.reshape(-1),
+            "qpos": flat("qpos"), "qvel": flat("qvel")}

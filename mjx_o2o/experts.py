@@ -1,0 +1,287 @@
+"""On-device SAC for antsoccer's two experts (walker, dribbler), the policies behind the navigate dataset.
+
+Brax's SAC/PPO trainers call `jax.device_put_replicated`, which JAX removed, so this is a compact trainer of our
+own: `num_envs` auto-resetting MJX envs and the SAC updates run together in one jitted `lax.scan` per chunk,
+with the replay buffer on the device. The agent is `agents.sacbc` with BC weight 0 and the min of two critics
+(OGBench's experts: SAC, 2 critics, min-Q, target entropy −|A|/2), i.e. SAC without the entropy term in the
+backup. Each chunk is a row of the learning curve (`curve.csv`).
+
+Output directory `<out>/<task>/`: `expert.json` (config), `curve.csv`, `eval.json` (deterministic policy),
+`policy/` (Orbax: the agent state, what `load_experts` and the navigate collector read) and `run/` (Orbax: the
+whole training state with replay buffer, for `--resume`, so a long training can span several time-limited
+calls).
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import json
+import math
+import os
+import time
+from pathlib import Path
+import jax
+import jax.numpy as jnp
+import numpy as np
+from flax import struct
+from tqdm.auto import tqdm
+
+from envs.base import State, wrap_for_eval, wrap_for_training
+from envs.locomotion.expert_tasks import ACTION_SIZE, TASKS, make_task
+from mjx_o2o.agents import sacbc
+from mjx_o2o.agents.common import AgentState
+from mjx_o2o.checkpoint import CheckpointError, Checkpointer
+from mjx_o2o.data import buffer as replay
+
+EXPERTS_ENV_VAR = "MJX_O2O_EXPERTS"
+DEFAULT_EXPERTS_DIR = "checkpoints/experts"
+CURVE_COLUMNS = ("env_steps", "updates", "wall_s", "env_steps_per_s", "reward_per_step", "episodes",
+                 "success_rate", "goals_per_episode", "critic/loss", "critic/q_mean", "actor/entropy",
+                 "entropy/coef")
+
+
+@dataclasses.dataclass(frozen=True)
+class ExpertConfig:
+    """One expert training. Env steps count transitions over all envs; one iteration steps every env once."""
+
+    task: str
+    total_steps: int = 5_000_000
+    num_envs: int = 1024
+    steps_per_chunk: int = 102_400  # env steps per jitted call = one curve row
+    random_steps: int = 100_000  # uniform random actions, no updates, until this many env steps (SAC seed steps)
+    updates_per_iteration: int = 32  # gradient steps per iteration (per num_envs transitions)
+    buffer_capacity: int = 1_000_000
+    hidden_dims: tuple[int, ...] = (256, 256)
+    batch_size: int = 1024
+    lr: float = 3e-4
+    discount: float = 0.99
+    save_interval: int = 1_000_000  # env steps between checkpoints (and always at the end)
+    eval_episodes: int = 256  # deterministic episodes after training; 0 skips
+    seed: int = 0
+    solver_iterations: int = 4  # the arena's Newton caps (AntSoccerEnv's defaults)
+    solver_ls_iterations: int = 8
+
+    def __post_init__(self):
+        if self.task not in TASKS:
+            raise ValueError(f"unknown expert task {self.task!r}; use --task {' or '.join(TASKS)}.")
+        if self.num_envs < 1 or self.steps_per_chunk % self.num_envs:
+            raise ValueError(f"--steps-per-chunk ({self.steps_per_chunk}) must be a positive multiple of "
+                             f"--num-envs ({self.num_envs}).")
+        if self.buffer_capacity < self.num_envs or self.total_steps < 1:
+            raise ValueError("--steps must be >= 1 and the buffer capacity >= --num-envs.")
+
+    @property
+    def iterations_per_chunk(self) -> int:
+        return self.steps_per_chunk // self.num_envs
+
+
+def sac_config(config: ExpertConfig) -> sacbc.Config:
+    """SAC as `sacbc` with BC weight 0: min of 2 critics, target entropy −|A|/2 (OGBench's expert SAC)."""
+    return sacbc.Config(hidden_dims=tuple(config.hidden_dims), lr=config.lr, batch_size=config.batch_size,
+                        discount=config.discount, tau=0.005, alpha=0.0, num_critics=2, q_agg="min",
+                        target_entropy_scale=0.5, init_entropy_coef=1.0, actor_layer_norm=False)
+
+
+@struct.dataclass
+class ExpertRun:
+    agent: AgentState
+    buffer: replay.ReplayBuffer
+    env_state: State  # the num_envs training envs
+    rng: jax.Array
+    env_steps: jax.Array
+
+
+class ExpertTrainer:
+    """Compiles the training chunk for one config; `init` → `chunk` (repeat) → `evaluate`."""
+
+    def __init__(self, config: ExpertConfig):
+        self.config = config
+        self.task = make_task(config.task, iterations=config.solver_iterations,
+                              ls_iterations=config.solver_ls_iterations)
+        self.train_env = wrap_for_training(self.task)
+        self.sac = sac_config(config)
+        self.chunk = jax.jit(self._chunk)
+        self.evaluate = jax.jit(self._evaluate, static_argnums=2)
+
+    def init(self) -> ExpertRun:
+        agent_rng, env_rng, rng = jax.random.split(jax.random.PRNGKey(self.config.seed), 3)
+
+        def build():
+            return ExpertRun(
+                agent=sacbc.init(agent_rng, self.task.observation_size, self.task.action_size, self.sac),
+                buffer=replay.empty(self.task.observation_size, self.task.action_size, self.config.buffer_capacity),
+                env_state=self.train_env.reset(jax.random.split(env_rng, self.config.num_envs)), rng=rng,
+                env_steps=jnp.zeros((), jnp.int32))
+
+        return jax.jit(build)()
+
+    def _updates(self, agent: AgentState, buffer: replay.ReplayBuffer, rng: jax.Array):
+        def update_step(agent, key):
+            batch_rng, step_rng = jax.random.split(key)
+            return sacbc.update(agent, replay.sample(buffer, batch_rng, self.sac.batch_size), step_rng)
+
+        agent, metrics = jax.lax.scan(update_step, agent, jax.random.split(rng, self.config.updates_per_iteration))
+        return agent, jax.tree.map(lambda m: m.mean(), metrics)
+
+    def _iteration(self, run: ExpertRun, _):
+        """Step every env once (random actions during the seed steps), store the transitions, then update."""
+        rng, act_rng, random_rng, update_rng = jax.random.split(run.rng, 4)
+        ready = run.env_steps >= self.config.random_steps
+        policy_actions = sacbc.act(run.agent, run.env_state.obs, act_rng)
+        random_actions = jax.random.uniform(random_rng, policy_actions.shape, minval=-1.0, maxval=1.0)
+        actions = jnp.where(ready, policy_actions, random_actions)
+        next_state = self.train_env.step(run.env_state, actions)
+        terminated = next_state.done * (1.0 - next_state.info["truncation"])
+        buffer = replay.insert(run.buffer, {
+            "observations": run.env_state.obs, "actions": actions, "rewards": next_state.reward,
+            "next_observations": next_state.info["final_obs"], "masks": 1.0 - terminated,
+            "terminals": next_state.done})
+        update_shapes = jax.eval_shape(self._updates, run.agent, buffer, update_rng)[1]
+        skip = lambda agent, *_: (agent, jax.tree.map(lambda s: jnp.zeros(s.shape, s.dtype), update_shapes))
+        agent, update_metrics = jax.lax.cond(ready, self._updates, skip, run.agent, buffer, update_rng)
+        done = next_state.done
+        goals = next_state.info["episode_metrics"]["success"]
+        metrics = {"reward": next_state.reward.mean(), "episodes": done.sum(),
+                   "successes": (done * (goals > 0)).sum(), "goals": (done * goals).sum(),
+                   "updated": ready.astype(jnp.float32), **update_metrics}
+        run = run.replace(agent=agent, buffer=buffer, env_state=next_state, rng=rng,
+                          env_steps=run.env_steps + self.config.num_envs)
+        return run, metrics
+
+    def _chunk(self, run: ExpertRun):
+        return jax.lax.scan(self._iteration, run, None, length=self.config.iterations_per_chunk)
+
+    def _evaluate(self, agent: AgentState, rng: jax.Array, episodes: int) -> dict[str, jax.Array]:
+        """`episodes` deterministic episodes in parallel, each to its end; success = at least one goal reached."""
+        env = wrap_for_eval(self.task)
+        state = env.reset(jax.random.split(rng, episodes))
+
+        def body(carry, _):
+            state, finished, goals = carry
+            state = env.step(state, sacbc.act(agent, state.obs, None, deterministic=True))
+            goals = goals + (1.0 - finished) * state.metrics["success"]
+            return (state, jnp.maximum(finished, state.done), goals), None
+
+        (_, _, goals), _ = jax.lax.scan(body, (state, jnp.zeros(episodes), jnp.zeros(episodes)), None,
+                                        length=self.task.episode_length)
+        return {"success_rate": (goals > 0).mean(), "goals_per_episode": goals.mean()}
+
+
+def _curve_row(metrics: dict, env_steps: int, updates: int, wall_s: float, steps: int) -> dict:
+    """One CSV row from a chunk's per-iteration metrics: counts summed, losses averaged over updating iterations."""
+    m = {k: np.asarray(v, np.float64) for k, v in metrics.items()}
+    episodes, updated = m["episodes"].sum(), m["updated"].sum()
+    over_updates = lambda key: float((m[key] * m["updated"]).sum() / max(updated, 1.0))
+    return {"env_steps": env_steps, "updates": updates, "wall_s": round(wall_s, 3),
+            "env_steps_per_s": round(steps / max(wall_s, 1e-9), 1), "reward_per_step": float(m["reward"].mean()),
+            "episodes": int(episodes), "success_rate": float(m["successes"].sum() / max(episodes, 1.0)),
+            "goals_per_episode": float(m["goals"].sum() / max(episodes, 1.0)),
+            **{key: over_updates(key) for key in CURVE_COLUMNS[8:]}}
+
+
+def _save(task_dir: Path, run: ExpertRun, config: ExpertConfig, obs_size: int, action_size: int) -> None:
+    step = int(run.env_steps)
+    meta = {"env_steps": step, "config": dataclasses.asdict(config), "obs_size": obs_size,
+            "action_size": action_size}
+    for name, tree in (("run", run), ("policy", run.agent)):
+        checkpointer = Checkpointer(task_dir / name, max_to_keep=1)
+        checkpointer.save(step, tree, meta)
+        checkpointer.close()
+
+
+def train_expert(config: ExpertConfig, out_dir: str | Path, resume: bool = False, overwrite: bool = False,
+                 time_limit_s: float | None = None, progress: bool = True) -> dict:
+    """Train (or, with `resume`, continue to `config.total_steps`) one expert in `<out_dir>/<task>/`.
+
+    On resume every setting but `total_steps` comes from the stored `expert.json`. `time_limit_s` stops after
+    the chunk that crosses it, with a checkpoint, so a later `resume` call goes on. Returns a summary dict.
+    """
+    task_dir = Path(out_dir) / config.task
+    config_path = task_dir / "expert.json"
+    if resume:
+        if not config_path.exists():
+            raise CheckpointError(f"nothing to resume in {task_dir}; drop --resume to start a new training.")
+        stored = json.loads(config_path.read_text())
+        config = ExpertConfig(**{**stored, "hidden_dims": tuple(stored["hidden_dims"]),
+                                 "total_steps": config.total_steps})
+    elif config_path.exists() and not overwrite:
+        raise FileExistsError(f"{task_dir} already holds an expert; pass --resume to continue it, --overwrite to "
+                              "replace it, or another --out.")
+    task_dir.mkdir(parents=True, exist_ok=True)
+    config_path.write_text(json.dumps(dataclasses.asdict(config), indent=2))
+    trainer = ExpertTrainer(config)
+    obs_size, action_size = trainer.task.observation_size, trainer.task.action_size
+    run = trainer.init()
+    curve_path = task_dir / "curve.csv"
+    if resume:
+        run, _ = Checkpointer(task_dir / "run").restore(run)
+    elif curve_path.exists():
+        curve_path.unlink()
+
+    start_time, last_save = time.monotonic(), int(run.env_steps)
+    num_chunks = max(0, math.ceil((config.total_steps - int(run.env_steps)) / config.steps_per_chunk))
+    with tqdm(total=config.total_steps, initial=int(run.env_steps), desc=f"{config.task} SAC", unit="step",
+              disable=not progress) as bar, open(curve_path, "a", newline="") as curve_file:
+        writer = csv.DictWriter(curve_file, fieldnames=CURVE_COLUMNS)
+        if curve_file.tell() == 0:
+            writer.writeheader()
+        for _ in range(num_chunks):
+            chunk_start = time.monotonic()
+            run, metrics = trainer.chunk(run)
+            env_steps = int(run.env_steps)  # blocks until the chunk is done
+            row = _curve_row(jax.device_get(metrics), env_steps, int(run.agent.step),
+                             time.monotonic() - chunk_start, config.steps_per_chunk)
+            writer.writerow(row)
+            curve_file.flush()
+            bar.update(config.steps_per_chunk)
+            bar.set_postfix(success=f"{row['success_rate']:.2f}", reward=f"{row['reward_per_step']:.2f}")
+            out_of_time = time_limit_s is not None and time.monotonic() - start_time > time_limit_s
+            if env_steps - last_save >= config.save_interval or out_of_time:
+                _save(task_dir, run, config, obs_size, action_size)
+                last_save = env_steps
+            if out_of_time:
+                break
+    if int(run.env_steps) != last_save or num_chunks == 0:
+        _save(task_dir, run, config, obs_size, action_size)
+    summary = {"task": config.task, "env_steps": int(run.env_steps), "updates": int(run.agent.step),
+               "finished": int(run.env_steps) >= config.total_steps, "dir": str(task_dir)}
+    if summary["finished"] and config.eval_episodes > 0:
+        result = trainer.evaluate(run.agent, jax.random.PRNGKey(config.seed + 1), config.eval_episodes)
+        summary.update({k: float(v) for k, v in result.items()}, eval_episodes=config.eval_episodes)
+        (task_dir / "eval.json").write_text(json.dumps(summary, indent=2))
+    return summary
+
+
+def act_deterministic(agent: AgentState, obs: jax.Array) -> jax.Array:
+    """The expert's action tanh(mean) (OGBench's collector samples its experts at temperature 0)."""
+    return sacbc.act(agent, obs, None, deterministic=True)
+
+
+def experts_dir(directory: str | Path | None = None) -> Path:
+    """`directory`, else $MJX_O2O_EXPERTS, else checkpoints/experts."""
+    return Path(directory or os.environ.get(EXPERTS_ENV_VAR) or DEFAULT_EXPERTS_DIR)
+
+
+def load_expert(directory: str | Path | None, task: str) -> AgentState:
+    """The trained `task` expert's agent state under `directory` (see `experts_dir`)."""
+    root = experts_dir(directory)
+    task_dir = root / task
+    fix = (f"train it with `mjx-o2o experts train --task {task} --out {root}` (or set ${EXPERTS_ENV_VAR} to "
+           "the directory holding walker/ and dribbler/).")
+    if not (task_dir / "expert.json").exists() or not (task_dir / "policy").is_dir():
+        raise CheckpointError(f"no {task} expert in {task_dir}; {fix}")
+    checkpointer = Checkpointer(task_dir / "policy")
+    if checkpointer.latest_step() is None:
+        raise CheckpointError(f"no {task} expert checkpoint in {task_dir / 'policy'}; {fix}")
+    stored = json.loads((task_dir / "expert.json").read_text())
+    config = ExpertConfig(**{**stored, "hidden_dims": tuple(stored["hidden_dims"])})
+    like = sacbc.init(jax.random.PRNGKey(0), TASKS[task].observation_size_, ACTION_SIZE, sac_config(config))
+    agent, _ = checkpointer.restore(like)
+    checkpointer.close()
+    return agent
+
+
+def load_experts(directory: str | Path | None = None) -> dict[str, tuple]:
+    """Both experts as the navigate collector takes them: {"walker": (act_deterministic, agent), "dribbler": ...}."""
+    return {task: (act_deterministic, load_expert(directory, task)) for task in TASKS}
