@@ -1,5 +1,5 @@
-"""`mjx-o2o`: train / sweep (offline → online → eval), eval (MJX or OGBench CPU env), data generate. The course's flag
-names are accepted as aliases."""
+"""`mjx-o2o`: train / sweep (offline → online → eval), eval (MJX or OGBench CPU env), data generate, experts train.
+The course's flag names are accepted as aliases."""
 
 from __future__ import annotations
 
@@ -13,6 +13,8 @@ app = typer.Typer(add_completion=False, no_args_is_help=False, pretty_exceptions
                   help="Offline-to-online RL on OGBench-style MJX tasks, end to end on one accelerator.")
 data_app = typer.Typer(add_completion=False, help="Generate or inspect OGBench-format datasets.")
 app.add_typer(data_app, name="data")
+experts_app = typer.Typer(add_completion=False, help="Train the antsoccer experts behind the navigate dataset.")
+app.add_typer(experts_app, name="experts")
 
 # Agent hyper-parameter flags of the course, and the agents they belong to.
 AGENT_FLAGS = {"alpha": ("sacbc", "fql", "qsm"), "expectile": ("ifql",), "inv_temp": ("qsm",),
@@ -155,6 +157,46 @@ def data_generate(
                              workers=workers)
     for path in paths:
         typer.echo(str(path))
+
+
+@experts_app.command("train")
+def experts_train(
+    task: str = typer.Option(..., "--task", help="walker (reach an xy goal) or dribbler (ball to a goal)"),
+    steps: int = typer.Option(5_000_000, "--steps", help="env steps in total (over all envs)"),
+    num_envs: int = typer.Option(1024, "--num-envs", "--num_envs"),
+    out: Optional[str] = typer.Option(None, "--out", help="experts dir (default $MJX_O2O_EXPERTS, else "
+                                      "checkpoints/experts); writes <out>/<task>/"),
+    steps_per_chunk: Optional[int] = typer.Option(None, "--steps-per-chunk", help="env steps per jitted call and "
+                                                  "curve row (default 100 iterations)"),
+    updates_per_iteration: int = typer.Option(32, "--updates-per-iteration", help="SAC updates per step of all envs"),
+    random_steps: int = typer.Option(100_000, "--random-steps", help="uniform-random env steps before updates"),
+    batch_size: int = typer.Option(1024, "--batch-size"),
+    hidden_dims: str = typer.Option("256,256", "--hidden-dims"),
+    buffer_capacity: int = typer.Option(1_000_000, "--replay-buffer-capacity"),
+    save_interval: int = typer.Option(1_000_000, "--save-interval", help="env steps between checkpoints"),
+    eval_episodes: int = typer.Option(256, "--eval-episodes", help="deterministic episodes at the end; 0 skips"),
+    seed: int = typer.Option(0, "--seed"),
+    resume: bool = typer.Option(False, "--resume", help="continue <out>/<task> to --steps with its stored config"),
+    overwrite: bool = typer.Option(False, "--overwrite"),
+    time_limit_s: Optional[float] = typer.Option(None, "--time-limit-s", help="checkpoint and stop after the chunk "
+                                                 "that passes this wall time (then --resume)"),
+    progress: bool = typer.Option(True, "--progress/--no-progress"),
+):
+    """SAC on num_envs MJX envs inside jit: Orbax checkpoints, curve.csv and eval.json in <out>/<task>/."""
+    from mjx_o2o.experts import ExpertConfig, experts_dir, train_expert
+
+    try:
+        dims = tuple(int(d) for d in hidden_dims.split(",") if d.strip())
+    except ValueError:
+        raise typer.BadParameter(f"--hidden-dims takes comma-separated widths such as 256,256, not {hidden_dims!r}.")
+    config = ExpertConfig(task=task, total_steps=steps, num_envs=num_envs,
+                          steps_per_chunk=steps_per_chunk or 100 * num_envs, random_steps=random_steps,
+                          updates_per_iteration=updates_per_iteration, buffer_capacity=buffer_capacity,
+                          hidden_dims=dims, batch_size=batch_size, save_interval=save_interval,
+                          eval_episodes=eval_episodes, seed=seed)
+    summary = train_expert(config, experts_dir(out), resume=resume, overwrite=overwrite, time_limit_s=time_limit_s,
+                           progress=progress)
+    typer.echo(" ".join(f"{k}={v:.3f}" if isinstance(v, float) else f"{k}={v}" for k, v in summary.items()))
 
 
 def main() -> None:

@@ -1,0 +1,194 @@
+"""antsoccer experts and navigate data: task semantics on constructed states, a tiny SAC run, a tiny collection.
+
+Two programs compile (one SAC chunk of the walker task, one navigate rollout), each once per session; the rest
+is pure functions on constructed states.
+"""
+
+import csv
+import json
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+pytest.importorskip("ogbench")
+
+from envs.locomotion import expert_tasks as tasks  # noqa: E402
+from envs.locomotion import navigate  # noqa: E402
+from mjx_o2o import cli, experts  # noqa: E402
+from mjx_o2o.agents import sacbc  # noqa: E402
+from mjx_o2o.checkpoint import CheckpointError  # noqa: E402
+
+TINY = dict(num_envs=8, steps_per_chunk=128, random_steps=64, updates_per_iteration=2, buffer_capacity=1024,
+            hidden_dims=(16, 16), batch_size=32, save_interval=10**9, eval_episodes=0)
+TINY_STEPS = 256
+
+
+def qpos_with(agent_xy=(0.0, 0.0), ball_xy=(0.0, 0.0), torso_z=0.75):
+    qpos = np.zeros(tasks.NQ, np.float32)
+    qpos[0:2], qpos[2], qpos[3] = agent_xy, torso_z, 1.0
+    qpos[15:17], qpos[17], qpos[18] = ball_xy, 0.25, 1.0
+    return jnp.asarray(qpos)
+
+
+def test_expert_observations_are_ogbenchs():
+    raw = jnp.arange(42, dtype=jnp.float32)  # agent xy = (0, 1), ball xy = (15, 16)
+    walker = tasks.walker_observation(raw, jnp.asarray([3.0, 5.0]))
+    assert walker.shape == (tasks.WALKER_OBS_SIZE,) == (29,)
+    np.testing.assert_array_equal(walker[:13], raw[2:15])
+    np.testing.assert_array_equal(walker[13:27], raw[22:36])
+    np.testing.assert_allclose(walker[27:], [0.6, 0.8], atol=1e-6)  # unit direction to (3, 5) from (0, 1)
+
+    near_goal = jnp.asarray([18.0, 20.0])  # 5 from the ball
+    dribbler = tasks.dribbler_observation(raw, near_goal)
+    assert dribbler.shape == (tasks.DRIBBLER_OBS_SIZE,) == (42,)
+    np.testing.assert_array_equal(dribbler[:13], raw[2:15])
+    np.testing.assert_array_equal(dribbler[13:38], raw[17:42])
+    np.testing.assert_allclose(dribbler[38:40], [15.0, 15.0])  # ball − ant
+    np.testing.assert_allclose(dribbler[40:], [3.0, 4.0])  # goal − ball
+    far_goal = jnp.asarray([15.0 + 30.0, 16.0 + 40.0])  # 50 away: the dribbler sees the virtual goal 10 away
+    np.testing.assert_allclose(tasks.dribbler_observation(raw, far_goal)[40:], [6.0, 8.0], atol=1e-5)
+
+
+def test_walker_reward_is_velocity_toward_the_goal_and_success_within_half():
+    goal, dt = jnp.asarray([10.0, 0.0]), 0.1
+    start = qpos_with(agent_xy=(0.0, 0.0))
+    assert float(tasks.walker_reward(start, qpos_with(agent_xy=(0.1, 0.0)), goal, dt)) == pytest.approx(1.0)
+    assert float(tasks.walker_reward(start, qpos_with(agent_xy=(-0.2, 0.0)), goal, dt)) == pytest.approx(-2.0)
+    assert float(tasks.walker_reward(start, qpos_with(agent_xy=(0.0, 0.3)), goal, dt)) == pytest.approx(0.0)
+    assert bool(tasks.walker_success(qpos_with(agent_xy=(9.5, 0.0)), goal))
+    assert not bool(tasks.walker_success(qpos_with(agent_xy=(9.49, 0.0)), goal))
+    assert not bool(tasks.walker_success(qpos_with(agent_xy=(10.0, 0.0), ball_xy=(10.0, 0.0)), goal + 1.0))
+
+
+def test_dribbler_reward_is_ogbenchs_and_success_is_the_ball_at_the_goal():
+    goal = jnp.asarray([5.0, 0.0])
+    before = qpos_with(agent_xy=(-1.0, 0.0), ball_xy=(0.0, 0.0))
+    after = qpos_with(agent_xy=(-0.5, 0.0), ball_xy=(0.2, 0.0))  # ball 0.2 closer, ant 0.3 closer to the ball
+    assert float(tasks.dribbler_reward(before, after, goal)) == pytest.approx(10 * (2.5 * 0.2 + 0.3), rel=1e-5)
+    assert bool(tasks.dribbler_success(qpos_with(agent_xy=(0.0, 0.0), ball_xy=(4.7, 0.3)), goal))
+    assert not bool(tasks.dribbler_success(qpos_with(agent_xy=(5.0, 0.0), ball_xy=(4.0, 0.0)), goal))
+
+
+def test_unhealthy_torso_heights_end_episodes():
+    healthy = [bool(tasks.is_healthy(qpos_with(torso_z=z))) for z in (0.19, 0.2, 0.75, 1.0, 1.01)]
+    assert healthy == [False, True, True, True, False]
+
+
+def test_goals_and_starts_lie_in_the_free_arena():
+    keys = jax.random.split(jax.random.PRNGKey(0), 500)
+    xy = jax.vmap(lambda k: tasks.random_cell_xy(k, 1.0))(keys)
+    assert float(xy.min()) >= -1.0 and float(xy.max()) <= 21.0
+    starts = jax.vmap(navigate.start_positions)(keys)
+    cells = [np.round((np.asarray(s) + 4.0) / 4.0) for s in starts]  # nearest cell centres (noise < half a cell)
+    assert all((cells[a] != cells[b]).any(axis=-1).all() for a, b in ((0, 1), (0, 2), (1, 2)))
+    dribble_goals = tasks.capped_goal(jnp.zeros(2), xy)  # a ball at (0, 0): goals pulled to <= 10 from it
+    assert float(jnp.linalg.norm(dribble_goals, axis=-1).max()) <= tasks.MAX_DRIBBLE_DISTANCE + 1e-4
+
+
+def test_mode_follows_ball_distance_and_virtual_goal():
+    agent = jnp.zeros((4, 2))
+    ball = jnp.asarray([[2.5, 0.0], [2.0, 0.0], [1.0, 1.0], [0.3, 0.0]])
+    no_virtual = jnp.zeros(4, bool)
+    modes = navigate.select_mode(agent, ball, no_virtual)
+    assert modes.tolist() == [navigate.WALK_TO_BALL, navigate.DRIBBLE, navigate.DRIBBLE, navigate.DRIBBLE]
+    assert navigate.select_mode(agent, ball, ~no_virtual).tolist() == [navigate.WALK_TO_VIRTUAL_GOAL] * 4
+
+
+def test_stuck_detector_needs_150_steps_within_2():
+    still = jnp.zeros((navigate.STUCK_WINDOW, 2))
+    here, no_virtual = jnp.asarray([1.0, 1.0]), jnp.asarray(False)
+    assert bool(navigate.is_stuck(jnp.asarray(151), still, here, no_virtual))
+    assert not bool(navigate.is_stuck(jnp.asarray(150), still, here, no_virtual))
+    assert not bool(navigate.is_stuck(jnp.asarray(151), still, here, jnp.asarray(True)))
+    moved = still.at[7].set(jnp.asarray([4.0, 1.0]))  # one recent position 3 away: not stuck
+    assert not bool(navigate.is_stuck(jnp.asarray(400), moved, here, no_virtual))
+
+
+@pytest.fixture(scope="session")
+def trained_walker(tmp_path_factory):
+    out = tmp_path_factory.mktemp("experts")
+    config = experts.ExpertConfig(task="walker", total_steps=TINY_STEPS, **TINY)
+    return out, experts.train_expert(config, out, progress=False)
+
+
+def test_tiny_expert_training_writes_checkpoint_curve_and_config(trained_walker):
+    out, summary = trained_walker
+    assert summary["finished"] and summary["env_steps"] == TINY_STEPS
+    # 32 iterations of 8 envs, updates from 64 env steps on (iteration 8): 24 iterations × 2 updates.
+    assert summary["updates"] == 48
+    rows = list(csv.DictReader(open(out / "walker" / "curve.csv")))
+    assert [int(r["env_steps"]) for r in rows] == [128, 256]
+    assert list(rows[0]) == list(experts.CURVE_COLUMNS)
+    assert all(np.isfinite(float(r[c])) for r in rows for c in experts.CURVE_COLUMNS)
+    assert json.loads((out / "walker" / "expert.json").read_text())["hidden_dims"] == [16, 16]
+    agent = experts.load_expert(out, "walker")
+    assert int(agent.step) == 48
+    action = experts.act_deterministic(agent, jnp.zeros(tasks.WALKER_OBS_SIZE))
+    assert action.shape == (8,) and bool(jnp.all(jnp.abs(action) <= 1.0))
+    with pytest.raises(FileExistsError, match="--resume"):
+        experts.train_expert(experts.ExpertConfig(task="walker", **TINY), out)
+
+
+def test_missing_experts_name_the_training_command(tmp_path, monkeypatch):
+    monkeypatch.setenv(experts.EXPERTS_ENV_VAR, str(tmp_path))
+    with pytest.raises(CheckpointError, match="mjx-o2o experts train --task walker"):
+        navigate.collect_dataset(navigate_env(), jax.random.PRNGKey(0), 2, 20)
+    with pytest.raises(ValueError, match="--task walker or dribbler"):
+        experts.ExpertConfig(task="runner")
+
+
+def test_cli_experts_train_passes_its_flags(monkeypatch, tmp_path):
+    seen = {}
+    monkeypatch.setattr(experts, "train_expert", lambda config, out, **kw: seen.update(config=config, out=out, **kw)
+                        or {"task": config.task})
+    result = CliRunner().invoke(cli.app, ["experts", "train", "--task", "dribbler", "--steps", "4096",
+                                          "--num-envs", "64", "--out", str(tmp_path), "--hidden-dims", "64,64"])
+    assert result.exit_code == 0, result.output
+    config = seen["config"]
+    assert (config.task, config.total_steps, config.num_envs, config.steps_per_chunk) == ("dribbler", 4096, 64, 6400)
+    assert config.hidden_dims == (64, 64) and str(seen["out"]) == str(tmp_path)
+
+
+_ENV = {}
+
+
+def navigate_env():
+    if "env" not in _ENV:
+        import envs
+
+        _ENV["env"] = envs.make("antsoccer-arena-navigate-singletask-task1-v0")
+    return _ENV["env"]
+
+
+@pytest.fixture(scope="session")
+def untrained_experts():
+    config = experts.sac_config(experts.ExpertConfig(task="walker", hidden_dims=(16, 16)))
+    init = lambda task, seed: sacbc.init(jax.random.PRNGKey(seed), tasks.TASKS[task].observation_size_,
+                                         tasks.ACTION_SIZE, config)
+    return {task: (experts.act_deterministic, init(task, seed)) for seed, task in enumerate(tasks.TASKS)}
+
+
+def test_tiny_navigate_collection_has_ogbench_format(untrained_experts):
+    data = navigate.collect_dataset(navigate_env(), jax.random.PRNGKey(0), 2, 20, experts=untrained_experts)
+    assert set(data) == {"observations", "actions", "terminals", "qpos", "qvel"}
+    shapes = {k: v.shape for k, v in data.items()}
+    assert shapes == {"observations": (40, 42), "actions": (40, 8), "terminals": (40,), "qpos": (40, 22),
+                      "qvel": (40, 20)}
+    assert all(data[k].dtype == np.float32 for k in ("observations", "actions", "qpos", "qvel"))
+    assert data["terminals"].dtype == bool and np.flatnonzero(data["terminals"]).tolist() == [19, 39]
+    assert np.abs(data["actions"]).max() <= 1.0 and np.isfinite(data["observations"]).all()
+    # observation t = qpos ‖ qvel of state t (the first keeps the unnormalised reset quaternions)
+    np.testing.assert_allclose(data["observations"][:, :22], data["qpos"], atol=2e-3)
+    np.testing.assert_array_equal(data["observations"][:, 22:], data["qvel"])
+    episodes = data["qpos"].reshape(2, 20, 22)
+    assert (np.abs(np.diff(episodes[:, :, :2], axis=1)).max(axis=(1, 2)) < 1.0).all()  # continuous within episodes
+    # the acting mode is `select_mode` of each state (no virtual goal before step 150)
+    steps = navigate.rollout_episodes(navigate_env(), (experts.act_deterministic,) * 2,
+                                      tuple(p for _, p in untrained_experts.values()), jax.random.PRNGKey(0), 2, 20)
+    qpos = np.asarray(steps["qpos"])
+    expected = navigate.select_mode(qpos[..., 0:2], qpos[..., 15:17], jnp.zeros(qpos.shape[:2], bool))
+    np.testing.assert_array_equal(np.asarray(steps["modes"]), np.asarray(expected))
+    np.testing.assert_array_equal(np.asarray(steps["observations"]).reshape(40, 42), data["observations"])
