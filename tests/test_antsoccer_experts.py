@@ -180,9 +180,7 @@ def test_tiny_navigate_collection_has_ogbench_format(untrained_experts):
     assert all(data[k].dtype == np.float32 for k in ("observations", "actions", "qpos", "qvel"))
     assert data["terminals"].dtype == bool and np.flatnonzero(data["terminals"]).tolist() == [19, 39]
     assert np.abs(data["actions"]).max() <= 1.0 and np.isfinite(data["observations"]).all()
-    # observation t = qpos ‖ qvel of state t (the first keeps the unnormalised reset quaternions)
-    np.testing.assert_allclose(data["observations"][:, :22], data["qpos"], atol=2e-3)
-    np.testing.assert_array_equal(data["observations"][:, 22:], data["qvel"])
+    np.testing.assert_array_equal(data["observations"], np.concatenate([data["qpos"], data["qvel"]], axis=1))
     episodes = data["qpos"].reshape(2, 20, 22)
     assert (np.abs(np.diff(episodes[:, :, :2], axis=1)).max(axis=(1, 2)) < 1.0).all()  # continuous within episodes
     # the acting mode is `select_mode` of each state (no virtual goal before step 150)

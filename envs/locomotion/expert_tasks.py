@@ -34,6 +34,7 @@ from envs.locomotion.antsoccer import AGENT_XY, ARENA_MAX, ARENA_MIN, BALL_RADIU
     MAZE_OFFSET, MAZE_UNIT, XY_NOISE, AntSoccerEnv
 
 NQ = 22  # ant 15 (xyz, quat, 8 joints) + ball 7
+ACTION_SIZE = 8  # the ant's 8 hip/ankle motors
 ANT_QPOS_NO_XY = slice(2, 15)
 BALL_QPOS_NO_XY = slice(17, NQ)  # ball z and quaternion
 ANT_QVEL = slice(NQ, NQ + 14)

@@ -24,7 +24,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from envs.locomotion.antsoccer import AGENT_XY, BALL_XY, GOAL_TOLERANCE, XY_NOISE, AntSoccerEnv
-from envs.locomotion.expert_tasks import FREE_CELLS, cells_to_xy, dribbler_observation, dribbler_success, \
+from envs.locomotion.expert_tasks import FREE_CELLS, NQ, cells_to_xy, dribbler_observation, dribbler_success, \
     place_in_arena, random_cell_xy, walker_observation
 
 WALK_TO_BALL, DRIBBLE, WALK_TO_VIRTUAL_GOAL = 0, 1, 2
@@ -86,7 +86,8 @@ def rollout_episodes(env: AntSoccerEnv, apply_fns: tuple, params: tuple, rng: ja
             virtual_goal_xy = jnp.where(stuck, random_cell_xy(virtual_rng, 0.0), virtual_goal_xy)
             recent_xy = recent_xy.at[step % STUCK_WINDOW].set(qpos[AGENT_XY])
             carry = (next_state, goal_xy, virtual_goal_xy, has_virtual_goal | stuck, recent_xy, rng)
-            return carry, {"observations": raw_obs, "actions": action, "qpos": qpos, "qvel": state.data.qvel,
+            # qpos, qvel as the observation holds them: at an episode's start OGBench's too are unnormalised
+            return carry, {"observations": raw_obs, "actions": action, "qpos": raw_obs[:NQ], "qvel": raw_obs[NQ:],
                            "modes": mode}
 
         _, steps = jax.lax.scan(body, carry, jnp.arange(steps_per_episode))
