@@ -190,3 +190,7 @@ def test_tiny_navigate_collection_has_ogbench_format(untrained_experts):
     expected = navigate.select_mode(qpos[..., 0:2], qpos[..., 15:17], jnp.zeros(qpos.shape[:2], bool))
     np.testing.assert_array_equal(np.asarray(steps["modes"]), np.asarray(expected))
     np.testing.assert_array_equal(np.asarray(steps["observations"]).reshape(40, 42), data["observations"])
+    stats = navigate.navigate_statistics(steps)
+    fractions = [v for k, v in stats.items() if k.endswith("_fraction")]
+    assert all(0.0 <= f <= 1.0 for f in fractions) and sum(fractions[1:]) == pytest.approx(1.0)
+    assert stats["ball_displacement_per_episode"] >= 0.0 and stats["goals_per_episode"] >= 0.0

@@ -21,6 +21,7 @@ from pathlib import Path
 
 import jax
 import jax.numpy as jnp
+import mujoco
 import numpy as np
 
 from envs.locomotion.antsoccer import AGENT_XY, BALL_XY, GOAL_TOLERANCE, XY_NOISE, AntSoccerEnv
@@ -54,10 +55,23 @@ def start_positions(rng: jax.Array) -> tuple[jax.Array, jax.Array, jax.Array]:
     return xy[0], xy[1], xy[2]
 
 
+def touches_ball(env: AntSoccerEnv, data) -> jax.Array:
+    """Whether any ant geom is in contact (distance <= 0) with the ball in this MJX state."""
+    model = env.mj_model
+    ball_body = model.geom_bodyid[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "ball")]
+    ant_geoms = np.flatnonzero(~np.isin(model.geom_bodyid, [0, ball_body]))
+    ball_geoms = np.flatnonzero(model.geom_bodyid == ball_body)
+    contact = data._impl.contact
+    pairs = (jnp.isin(contact.geom1, ant_geoms) & jnp.isin(contact.geom2, ball_geoms)) | \
+            (jnp.isin(contact.geom2, ant_geoms) & jnp.isin(contact.geom1, ball_geoms))
+    return jnp.any(pairs & (contact.dist <= 0.0))
+
+
 @partial(jax.jit, static_argnums=(0, 1, 4, 5))
 def rollout_episodes(env: AntSoccerEnv, apply_fns: tuple, params: tuple, rng: jax.Array, num_episodes: int,
                      steps_per_episode: int) -> dict[str, jax.Array]:
-    """[episodes, steps] arrays of observations, actions, qpos, qvel and the acting mode (`select_mode`)."""
+    """[episodes, steps] arrays of observations, actions, qpos, qvel, and for statistics the acting mode
+    (`select_mode`), the goal success of the state and whether the ant touches the ball."""
     walker_apply, dribbler_apply = apply_fns
     walker_params, dribbler_params = params
 
@@ -88,12 +102,26 @@ def rollout_episodes(env: AntSoccerEnv, apply_fns: tuple, params: tuple, rng: ja
             carry = (next_state, goal_xy, virtual_goal_xy, has_virtual_goal | stuck, recent_xy, rng)
             # qpos, qvel as the observation holds them: at an episode's start OGBench's too are unnormalised
             return carry, {"observations": raw_obs, "actions": action, "qpos": raw_obs[:NQ], "qvel": raw_obs[NQ:],
-                           "modes": mode}
+                           "modes": mode, "success": success, "touching_ball": touches_ball(env, state.data)}
 
         _, steps = jax.lax.scan(body, carry, jnp.arange(steps_per_episode))
         return steps
 
     return jax.vmap(episode)(jax.random.split(rng, num_episodes))
+
+
+def navigate_statistics(steps: dict[str, jax.Array]) -> dict[str, float]:
+    """Dataset statistics of `rollout_episodes` output: ball displacement per episode (start to end, m), goals
+    reached per episode, and the fractions of steps touching the ball and in each mode."""
+    ball_xy = np.asarray(steps["qpos"])[..., BALL_XY]
+    goals = np.asarray(steps["success"], np.float64).sum(axis=1)  # each success moves the goal
+    modes = np.asarray(steps["modes"])
+    return {"ball_displacement_per_episode": float(np.linalg.norm(ball_xy[:, -1] - ball_xy[:, 0], axis=-1).mean()),
+            "goals_per_episode": float(goals.mean()),
+            "touching_ball_fraction": float(np.asarray(steps["touching_ball"]).mean()),
+            "walk_to_ball_fraction": float((modes == WALK_TO_BALL).mean()),
+            "dribble_fraction": float((modes == DRIBBLE).mean()),
+            "walk_to_virtual_goal_fraction": float((modes == WALK_TO_VIRTUAL_GOAL).mean())}
 
 
 def collect_dataset(env: AntSoccerEnv, rng: jax.Array, num_episodes: int, steps_per_episode: int,
