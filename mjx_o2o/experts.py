@@ -215,7 +215,9 @@ def train_expert(config: ExpertConfig, out_dir: str | Path, resume: bool = False
     run = trainer.init()
     curve_path = task_dir / "curve.csv"
     if resume:
-        run, _ = Checkpointer(task_dir / "run").restore(run)
+        checkpointer = Checkpointer(task_dir / "run")
+        run, _ = checkpointer.restore(run)
+        checkpointer.close()
     elif curve_path.exists():
         curve_path.unlink()
 
@@ -242,7 +244,7 @@ def train_expert(config: ExpertConfig, out_dir: str | Path, resume: bool = False
                 last_save = env_steps
             if out_of_time:
                 break
-    if int(run.env_steps) != last_save or num_chunks == 0:
+    if int(run.env_steps) != last_save:
         _save(task_dir, run, config, obs_size, action_size)
     summary = {"task": config.task, "env_steps": int(run.env_steps), "updates": int(run.agent.step),
                "finished": int(run.env_steps) >= config.total_steps, "dir": str(task_dir)}

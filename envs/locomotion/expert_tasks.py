@@ -61,6 +61,13 @@ def random_cell_xy(rng: jax.Array, noise: float) -> jax.Array:
     return cells_to_xy(cell) + jax.random.uniform(noise_rng, (2,), minval=-noise, maxval=noise)
 
 
+def distinct_cells_xy(rng: jax.Array, count: int) -> jax.Array:
+    """[count, 2] xy of `count` distinct random free cells, each centre + U(±1) (OGBench's navigate starts)."""
+    cell_rng, noise_rng = jax.random.split(rng)
+    cells = FREE_CELLS[jax.random.choice(cell_rng, FREE_CELLS.shape[0], (count,), replace=False)]
+    return cells_to_xy(cells) + jax.random.uniform(noise_rng, (count, 2), minval=-XY_NOISE, maxval=XY_NOISE)
+
+
 def unit(vector: jax.Array) -> jax.Array:
     """`vector / (‖vector‖ + 1e-6)`, OGBench's goal direction."""
     return vector / (jnp.linalg.norm(vector, axis=-1, keepdims=True) + 1e-6)
@@ -203,14 +210,14 @@ class ArenaExpertTask(Env):
 
 
 class WalkerTask(ArenaExpertTask):
-    """Walk to a random goal anywhere in the arena (ant and goal: random free cell ± 1; the ball parked likewise)."""
+    """Walk to a random goal anywhere in the arena (ant, goal: random free cell ± 1; the ball parked in another cell)."""
 
     episode_length = 500
     observation_size_ = WALKER_OBS_SIZE
 
     def start_positions(self, rng):
-        agent_rng, ball_rng = jax.random.split(rng)
-        return random_cell_xy(agent_rng, XY_NOISE), random_cell_xy(ball_rng, XY_NOISE)
+        agent_xy, ball_xy = distinct_cells_xy(rng, 2)
+        return agent_xy, ball_xy
 
     def new_goal(self, rng, qpos):
         return random_cell_xy(rng, XY_NOISE)

@@ -25,7 +25,7 @@ import mujoco
 import numpy as np
 
 from envs.locomotion.antsoccer import AGENT_XY, BALL_XY, GOAL_TOLERANCE, XY_NOISE, AntSoccerEnv
-from envs.locomotion.expert_tasks import FREE_CELLS, NQ, cells_to_xy, dribbler_observation, dribbler_success, \
+from envs.locomotion.expert_tasks import NQ, distinct_cells_xy, dribbler_observation, dribbler_success, \
     place_in_arena, random_cell_xy, walker_observation
 
 WALK_TO_BALL, DRIBBLE, WALK_TO_VIRTUAL_GOAL = 0, 1, 2
@@ -49,9 +49,7 @@ def is_stuck(step: jax.Array, recent_xy: jax.Array, next_xy: jax.Array, has_virt
 
 def start_positions(rng: jax.Array) -> tuple[jax.Array, jax.Array, jax.Array]:
     """(agent, ball, goal) xy: three distinct free cells, each centre + U(±1)."""
-    cell_rng, noise_rng = jax.random.split(rng)
-    cells = FREE_CELLS[jax.random.choice(cell_rng, FREE_CELLS.shape[0], (3,), replace=False)]
-    xy = cells_to_xy(cells) + jax.random.uniform(noise_rng, (3, 2), minval=-XY_NOISE, maxval=XY_NOISE)
+    xy = distinct_cells_xy(rng, 3)
     return xy[0], xy[1], xy[2]
 
 
