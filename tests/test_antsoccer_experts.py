@@ -77,6 +77,30 @@ def test_unhealthy_torso_heights_end_episodes():
     assert healthy == [False, True, True, True, False]
 
 
+@pytest.fixture(scope="session")
+def expert_task_objects():
+    return {name: tasks.make_task(name) for name in tasks.TASKS}
+
+
+def test_success_draws_a_new_goal_and_unhealthy_ends_the_episode(expert_task_objects):
+    walker, dribbler = expert_task_objects["walker"], expert_task_objects["dribbler"]
+    rng, goal = jax.random.PRNGKey(1), jnp.asarray([8.0, 8.0])
+    before = qpos_with(agent_xy=(7.0, 8.0), ball_xy=(2.0, 2.0))
+    reward, success, next_goal, done = walker.outcome(rng, before, qpos_with(agent_xy=(7.6, 8.0)), goal)
+    assert float(reward) == pytest.approx(6.0, rel=1e-5) and float(success) == 1.0 and float(done) == 0.0
+    assert float(jnp.linalg.norm(next_goal - goal)) > 0.0
+    _, success, next_goal, done = walker.outcome(rng, before, qpos_with(agent_xy=(7.3, 8.0), torso_z=0.1), goal)
+    assert float(success) == 0.0 and float(done) == 1.0
+    np.testing.assert_array_equal(next_goal, goal)
+
+    at_goal = qpos_with(agent_xy=(1.0, 1.0), ball_xy=(8.2, 8.0))
+    _, success, next_goal, done = dribbler.outcome(rng, before, at_goal, goal)
+    assert float(success) == 1.0 and float(done) == 0.0
+    assert float(jnp.linalg.norm(next_goal - at_goal[15:17])) <= tasks.MAX_DRIBBLE_DISTANCE + 1e-4
+    _, success, next_goal, _ = walker.outcome(rng, before, at_goal, goal)  # the walker ignores the ball
+    assert float(success) == 0.0
+
+
 def test_goals_and_starts_lie_in_the_free_arena():
     keys = jax.random.split(jax.random.PRNGKey(0), 500)
     xy = jax.vmap(lambda k: tasks.random_cell_xy(k, 1.0))(keys)

@@ -195,18 +195,21 @@ class ArenaExpertTask(Env):
         state = self._with_goal(raw, self.new_goal(goal_rng, raw.data.qpos), rng)
         return state.replace(metrics={"success": jnp.zeros(())})
 
-    def step(self, state: State, action: jax.Array) -> State:
-        """Physics of the arena; reward and success of this transition; a new goal right after a success."""
-        rng, goal_rng = jax.random.split(state.info["rng"])
-        goal_xy = state.info["goal"]
-        raw = self.arena.step(state, action)
-        qpos = raw.data.qpos
-        reward = self.task_reward(state.data.qpos, qpos, goal_xy)
+    def outcome(self, rng: jax.Array, prev_qpos: jax.Array, qpos: jax.Array, goal_xy: jax.Array):
+        """(reward, success, next goal, done) of the transition prev_qpos -> qpos: a new goal right after a
+        success, done when the ant is unhealthy. No physics, so it is testable on constructed states."""
         success = self.success(qpos, goal_xy)
-        goal_xy = jnp.where(success, self.new_goal(goal_rng, qpos), goal_xy)
-        done = (~is_healthy(qpos)).astype(jnp.float32)
+        next_goal = jnp.where(success, self.new_goal(rng, qpos), goal_xy)
+        return (self.task_reward(prev_qpos, qpos, goal_xy), success.astype(jnp.float32), next_goal,
+                (~is_healthy(qpos)).astype(jnp.float32))
+
+    def step(self, state: State, action: jax.Array) -> State:
+        """The arena's physics step, then the task's `outcome`."""
+        rng, goal_rng = jax.random.split(state.info["rng"])
+        raw = self.arena.step(state, action)
+        reward, success, goal_xy, done = self.outcome(goal_rng, state.data.qpos, raw.data.qpos, state.info["goal"])
         stepped = self._with_goal(raw, goal_xy, rng)
-        return stepped.replace(reward=reward, done=done, metrics={"success": success.astype(jnp.float32)})
+        return stepped.replace(reward=reward, done=done, metrics={"success": success})
 
 
 class WalkerTask(ArenaExpertTask):
