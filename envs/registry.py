@@ -23,6 +23,7 @@ class EnvSpec:
     num_tasks: int = 5
     dataset_episodes: int = 1000  # OGBench's dataset size: 1000 episodes of 1001 steps
     dataset_steps: int = 1001
+    collector_needs_experts: bool = False  # the collector drives learned policies, passed as `experts=`
 
     def env_name(self, task_id: int) -> str:
         return f"{self.family}-{self.dataset_type}-singletask-task{task_id}-v0"
@@ -42,7 +43,7 @@ SPECS = {
         EnvSpec("cube-double", "play", "envs.manipspace.cube_env:make_cube_double",
                 "envs.manipspace.oracle:collect_dataset"),
         EnvSpec("antsoccer-arena", "navigate", "envs.locomotion.antsoccer:make_antsoccer_arena",
-                "envs.locomotion.navigate:collect_dataset"),
+                "envs.locomotion.navigate:collect_dataset", collector_needs_experts=True),
     )
 }
 

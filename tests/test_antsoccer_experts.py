@@ -159,7 +159,7 @@ def test_tiny_expert_training_writes_checkpoint_curve_and_config(trained_walker)
 def test_missing_experts_name_the_training_command(tmp_path, monkeypatch):
     monkeypatch.setenv(experts.EXPERTS_ENV_VAR, str(tmp_path))
     with pytest.raises(CheckpointError, match="mjx-o2o experts train --task walker"):
-        navigate.collect_dataset(navigate_env(), jax.random.PRNGKey(0), 2, 20)
+        experts.load_experts()
     with pytest.raises(ValueError, match="--task walker or dribbler"):
         experts.ExpertConfig(task="runner")
 

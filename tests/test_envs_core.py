@@ -5,7 +5,6 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-import envs
 from envs.base import wrap_for_eval, wrap_for_training
 from envs.pointmass import TASKS
 from envs.registry import canonical_name, parse

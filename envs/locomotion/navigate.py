@@ -9,15 +9,14 @@ less than 2 from every one of its last 150 positions (after step 150), it walks 
 instead until within 0.5 of it (the stuck detector). Episodes never terminate early: `terminals` marks each
 episode's last step, as in OGBench's 1000 × 1001 dataset.
 
-The experts are `(apply_fn, params)` pairs, `apply_fn(params, obs) -> action`; by default they are loaded from
-the directory `mjx-o2o experts train` wrote ($MJX_O2O_EXPERTS, else checkpoints/experts), the one place where
-this package reaches into `mjx_o2o` (lazily: the experts are learned policies).
+The experts are `(apply_fn, params)` pairs, `apply_fn(params, obs) -> action`. They are learned policies, so the
+caller brings them (`mjx_o2o.experts.load_experts` reads what `mjx-o2o experts train` wrote; `mjx-o2o data
+generate` does that itself): envs/ stays free of the learning code.
 """
 
 from __future__ import annotations
 
 from functools import partial
-from pathlib import Path
 
 import jax
 import jax.numpy as jnp
@@ -123,19 +122,17 @@ def navigate_statistics(steps: dict[str, jax.Array]) -> dict[str, float]:
 
 
 def collect_dataset(env: AntSoccerEnv, rng: jax.Array, num_episodes: int, steps_per_episode: int,
-                    experts: dict | str | Path | None = None) -> dict[str, np.ndarray]:
+                    experts: dict) -> dict[str, np.ndarray]:
     """OGBench-format arrays of `num_episodes` × `steps_per_episode` navigate steps.
 
-    `experts`: {"walker": (apply_fn, params), "dribbler": (apply_fn, params)}, or a directory of trained
-    experts, or None for $MJX_O2O_EXPERTS / checkpoints/experts.
+    `experts`: {"walker": (apply_fn, params), "dribbler": (apply_fn, params)}.
     """
     if not isinstance(env, AntSoccerEnv):
         raise ValueError(f"the navigate collector drives the antsoccer arena, not {type(env).__name__}; make it "
                          "with envs.make('antsoccer-arena').")
-    if not isinstance(experts, dict):
-        from mjx_o2o.experts import load_experts
-
-        experts = load_experts(experts)
+    if set(experts) != {"walker", "dribbler"}:
+        raise ValueError(f"the navigate collector needs a 'walker' and a 'dribbler' expert, got {sorted(experts)}; "
+                         "load them with mjx_o2o.experts.load_experts().")
     (walker_apply, walker_params), (dribbler_apply, dribbler_params) = experts["walker"], experts["dribbler"]
     steps = rollout_episodes(env, (walker_apply, dribbler_apply), (walker_params, dribbler_params), rng,
                              num_episodes, steps_per_episode)

@@ -111,7 +111,7 @@ def _set_ogbench_gains(model: mujoco.MjModel) -> None:
 
 def _collision_role(model: mujoco.MjModel, geom: int) -> str:
     """Which collision group an original (contype/conaffinity != 0) geom of OGBench's scene falls in."""
-    name, body = model.geom(geom).name, model.body(model.geom_bodyid[geom]).name
+    name = model.geom(geom).name
     if name == "floor":
         return "floor"
     if name.startswith("wall_"):

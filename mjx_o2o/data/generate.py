@@ -125,6 +125,10 @@ def generate_dataset(env_name: str, out_dir: str | Path, seed: int = 0, num_epis
     settings["config_hash"] = hashlib.sha256(json.dumps(settings, sort_keys=True).encode()).hexdigest()[:16]
     if backend == "mjx":
         env, collect_fn = make(spec.env_name(1)), collector(spec.env_name(1))
+        if spec.collector_needs_experts:
+            from mjx_o2o.experts import load_experts
+
+            collect_fn = partial(collect_fn, experts=load_experts())
         batch_size = min(episodes_per_batch, num_episodes)
         collect = lambda episodes, split_seed, desc: collect_mjx(env, collect_fn, episodes, steps_per_episode,
                                                                 split_seed, batch_size, desc)
