@@ -1,20 +1,10 @@
-"""Per-run output directories and CSV logs (`train.csv`, `eval.csv`) with the course's column names."""
+"""CSV logs (`train.csv`, `eval.csv`) with the course's column names, and JSON records of a run."""
 
 from __future__ import annotations
 
 import csv
 import json
 from pathlib import Path
-
-
-def new_run_dir(root: Path, name: str) -> Path:
-    """`root/name`, or `root/name-2`, `-3`, ... when taken: an existing run is never overwritten."""
-    candidate, index = root / name, 1
-    while candidate.exists():
-        index += 1
-        candidate = root / f"{name}-{index}"
-    candidate.mkdir(parents=True)
-    return candidate
 
 
 class CsvLog:
