@@ -132,7 +132,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--quick", action="store_true", help="tiny sizes, to check the script on a CPU")
     parser.add_argument("--out", default=str(Path(__file__).parent / "results"))
+    parser.add_argument("--parts", default="offline,online", help="which groups to measure")
     args = parser.parse_args()
+    parts = args.parts.split(",")
     quick = args.quick
     if quick:
         CUBE_DOUBLE["hidden_dims"] = (32, 32)
@@ -142,7 +144,8 @@ def main() -> None:
     slug = "".join(c if c.isalnum() else "-" for c in card.lower()).strip("-")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    path = out / f"train-speed-{slug}{'-quick' if quick else ''}.json"
+    suffix = ("-quick" if quick else "") + ("" if set(parts) == {"offline", "online"} else "-" + "-".join(parts))
+    path = out / f"train-speed-{slug}{suffix}.json"
     results = {"offline_fql_cube_double": [], "online_fql_pointmass": []}
     record = {"card": card, "backend": jax.default_backend(), "date": datetime.date.today().isoformat(),
               "command": " ".join(["python"] + sys.argv), "quick": quick,
@@ -154,17 +157,19 @@ def main() -> None:
         print(json.dumps(entry), flush=True)
         path.write_text(json.dumps(record, indent=2))
 
-    for runs in (1, 8):
-        save(bench_offline_scanned(runs, updates, dataset_size, repeats), "offline_fql_cube_double")
-    save(bench_offline_loop(1, loop_steps, dataset_size), "offline_fql_cube_double")
-    offline = results["offline_fql_cube_double"]
-    for runs in (1, 8):
-        results[f"speedup_vs_loop_{runs}_runs_total"] = round(
-            offline[runs // 8]["updates_per_s_total"] / offline[2]["updates_per_s_total"], 2)
-    save(bench_offline_loop(8, loop_steps, dataset_size), "offline_fql_cube_double")
-    for num_envs, iterations in ((256, 2 if quick else 20), (1, 20 if quick else 500)):
+    if "offline" in parts:
         for runs in (1, 8):
-            save(bench_online(num_envs, runs, iterations, repeats), "online_fql_pointmass")
+            save(bench_offline_scanned(runs, updates, dataset_size, repeats), "offline_fql_cube_double")
+        save(bench_offline_loop(1, loop_steps, dataset_size), "offline_fql_cube_double")
+        offline = results["offline_fql_cube_double"]
+        for runs in (1, 8):
+            results[f"speedup_vs_loop_{runs}_runs_total"] = round(
+                offline[runs // 8]["updates_per_s_total"] / offline[2]["updates_per_s_total"], 2)
+        save(bench_offline_loop(8, loop_steps, dataset_size), "offline_fql_cube_double")
+    if "online" in parts:
+        for num_envs, iterations in ((256, 2 if quick else 20), (1, 20 if quick else 500)):
+            for runs in (1, 8):
+                save(bench_online(num_envs, runs, iterations, repeats), "online_fql_pointmass")
     print(path)
 
 

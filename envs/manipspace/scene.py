@@ -34,7 +34,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-SCENE_VERSION = "2"  # bump when the MJX-ready edits change, so stale caches are not used
+SCENE_VERSION = "3"  # bump when the MJX-ready edits change, so stale caches are not used
 
 # Arm PD gains OGBench writes into the compiled model (`ManipSpaceEnv.post_compilation`).
 ARM_KP = np.array([4500.0, 4500.0, 4500.0, 2000.0, 2000.0, 500.0])
@@ -125,6 +125,31 @@ def _collision_role(model: mujoco.MjModel, geom: int) -> str:
     return "none"
 
 
+def _drop_visuals(spec: mujoco.MjSpec, reference: mujoco.MjModel) -> None:
+    """Delete the mesh geoms that collide with nothing, then all meshes and textures.
+
+    They only draw the scene, but their vertices and the textures are 60 MB of the compiled model: without them
+    the cached scene is small enough to travel to a GPU box. Bodies whose inertia came from those meshes get
+    the reference's compiled inertia written explicitly, so the dynamics stay the same (checked below).
+    """
+    for body in spec.bodies[1:]:
+        bid = reference.body(body.name).id
+        body.explicitinertial = True
+        body.mass = reference.body_mass[bid]
+        body.ipos = reference.body_ipos[bid]
+        body.iquat = reference.body_iquat[bid]
+        body.inertia = reference.body_inertia[bid]
+    for geom in [g for g in spec.geoms if g.type == mujoco.mjtGeom.mjGEOM_MESH]:
+        if geom.contype == 0 and geom.conaffinity == 0:
+            spec.delete(geom)
+    for mesh in list(spec.meshes):
+        spec.delete(mesh)
+    for material in spec.materials:
+        material.textures = [""] * len(material.textures)
+    for texture in list(spec.textures):
+        spec.delete(texture)
+
+
 def _mjx_ready(xml: str, assets: dict, reference: mujoco.MjModel) -> mujoco.MjModel:
     spec = mujoco.MjSpec.from_string(xml, assets)
     spec.assets = assets
@@ -149,6 +174,7 @@ def _mjx_ready(xml: str, assets: dict, reference: mujoco.MjModel) -> mujoco.MjMo
             geom.size = (half[1 - axis] if axis == 0 else half[0], half[2], 0.01)
             geom.pos, geom.quat = pos, quat
         geom.contype, geom.conaffinity = _COLLISION_BITS[role]
+    _drop_visuals(spec, reference)
     model = spec.compile()
     model.opt.timestep = reference.opt.timestep
     _set_ogbench_gains(model)

@@ -1,0 +1,112 @@
+"""Where an offline FQL update's time goes on one device, and which levers move it (issue #7's floor analysis).
+
+One process measures, under whatever `XLA_FLAGS` it was started with (so a driver can compare flag sets, e.g.
+CUDA-graph command buffers around the whole `lax.scan`):
+- scanned updates/s (cube-double shapes: obs 37, action 5, 4x512, alpha 300) for 1 and 8 vmapped runs, with the
+  scan unrolled 1x and 4x, and for batch sizes 256 / 1024 / 4096;
+- XLA's own cost analysis of one update: FLOPs and bytes accessed, hence the time one update would take at
+  the card's peak FLOP rate and memory bandwidth (the floor), against the measured time.
+
+    XLA_FLAGS=... python benchmarks/fql_speed_levers.py --label default --out benchmarks/results/fql-levers.jsonl
+
+Appends one JSON line per measurement (label, XLA_FLAGS, card, date, numbers), so a cut-short run keeps what
+it measured.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+import jax
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from benchmarks.train_speed import CUBE_DOUBLE, synthetic_data  # noqa: E402
+import configs  # noqa: E402
+from mjx_o2o.agents import get_agent  # noqa: E402
+from mjx_o2o.data import buffer as replay  # noqa: E402
+
+# Dense fp32 (TF32 tensor-core) peak and HBM bandwidth of the cards the device tool lends.
+CARD_PEAKS = {"NVIDIA H100 80GB HBM3": {"tf32_flops": 494e12, "fp32_flops": 67e12, "hbm_bytes_s": 3.35e12},
+              "NVIDIA H200": {"tf32_flops": 494e12, "fp32_flops": 67e12, "hbm_bytes_s": 4.8e12}}
+
+
+def scanned_updates(agent, config, num_updates: int, unroll: int):
+    def run(state, rng, data):
+        def body(carry, _):
+            state, rng = carry
+            rng, sample_rng, update_rng = jax.random.split(rng, 3)
+            state, metrics = agent.update(state, replay.sample(data, sample_rng, config.batch_size), update_rng)
+            return (state, rng), metrics["critic/loss"]
+
+        return jax.lax.scan(body, (state, rng), None, length=num_updates, unroll=unroll)
+
+    return run
+
+
+def measure(num_runs: int, batch_size: int, unroll: int, updates: int, data, repeats: int) -> dict:
+    agent = get_agent("fql")
+    config = configs.agent_config("fql", "cube-double", overrides={
+        "hidden_dims": CUBE_DOUBLE["hidden_dims"], "batch_size": batch_size})
+    keys = jax.random.split(jax.random.PRNGKey(0), num_runs)
+    states = jax.vmap(lambda k: agent.init(k, CUBE_DOUBLE["obs_size"], CUBE_DOUBLE["action_size"], config))(keys)
+    chunk = jax.jit(jax.vmap(scanned_updates(agent, config, updates, unroll), in_axes=(0, 0, None)))
+    t = time.perf_counter()
+    compiled = chunk.lower(states, keys, data).compile()
+    compile_s = time.perf_counter() - t
+    jax.block_until_ready(compiled(states, keys, data))
+    best = float("inf")
+    for _ in range(repeats):
+        t = time.perf_counter()
+        jax.block_until_ready(compiled(states, keys, data))
+        best = min(best, time.perf_counter() - t)
+    single = jax.jit(agent.update).lower(
+        jax.tree.map(lambda x: x[0], states),
+        replay.sample(data, keys[0], batch_size), keys[0]).compile().cost_analysis()
+    single = single[0] if isinstance(single, list) else single
+    return {"runs": num_runs, "batch_size": batch_size, "unroll": unroll, "updates_per_call": updates,
+            "compile_s": round(compile_s, 2), "seconds_per_update_per_run": best / updates,
+            "updates_per_s_per_run": round(updates / best, 1),
+            "updates_per_s_total": round(num_runs * updates / best, 1),
+            "flops_per_update": float(single.get("flops", float("nan"))),
+            "bytes_per_update": float(single.get("bytes accessed", float("nan")))}
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--label", required=True, help="name of this XLA_FLAGS setting")
+    parser.add_argument("--out", type=Path, required=True)
+    parser.add_argument("--quick", action="store_true", help="tiny sizes, to check the script on a CPU")
+    parser.add_argument("--cases", default="1/256/1,8/256/1,1/256/4,8/256/4,1/1024/1,1/4096/1",
+                        help="runs/batch/unroll triples")
+    args = parser.parse_args()
+    if args.quick:
+        CUBE_DOUBLE["hidden_dims"] = (32, 32)
+    updates, repeats, size = (20, 1, 10_000) if args.quick else (1000, 3, 1_000_000)
+    data = replay.from_arrays(synthetic_data(CUBE_DOUBLE["obs_size"], CUBE_DOUBLE["action_size"], size))
+    card = jax.devices()[0].device_kind
+    peaks = CARD_PEAKS.get(card)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    for case in args.cases.split(","):
+        runs, batch, unroll = (int(v) for v in case.split("/"))
+        entry = measure(runs, batch, unroll, updates, data, repeats)
+        if peaks:
+            entry["floor_s_tf32"] = entry["flops_per_update"] / peaks["tf32_flops"]
+            entry["floor_s_fp32"] = entry["flops_per_update"] / peaks["fp32_flops"]
+            entry["floor_s_hbm"] = entry["bytes_per_update"] / peaks["hbm_bytes_s"]
+        entry.update(label=args.label, xla_flags=os.environ.get("XLA_FLAGS", ""), card=card,
+                     jax=jax.__version__, date=datetime.datetime.now().isoformat(timespec="seconds"),
+                     command=" ".join(["python"] + sys.argv))
+        print(json.dumps(entry), flush=True)
+        with args.out.open("a") as f:
+            f.write(json.dumps(entry) + "\n")
+
+
+if __name__ == "__main__":
+    main()
