@@ -4,6 +4,8 @@ One process measures, under whatever `XLA_FLAGS` it was started with (so a drive
 CUDA-graph command buffers around the whole `lax.scan`):
 - scanned updates/s (cube-double shapes: obs 37, action 5, 4x512, alpha 300) for 1 and 8 vmapped runs, with the
   scan unrolled 1x and 4x, and for batch sizes 256 / 1024 / 4096;
+- Adam on one flattened parameter vector (`optax.flatten`: one fused update instead of one per leaf), the
+  `flat` option of a case;
 - XLA's own cost analysis of one update: FLOPs and bytes accessed, hence the time one update would take at
   the card's peak FLOP rate and memory bandwidth (the floor), against the measured time.
 
@@ -24,12 +26,13 @@ import time
 from pathlib import Path
 
 import jax
+import optax
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from benchmarks.train_speed import CUBE_DOUBLE, synthetic_data  # noqa: E402
 import configs  # noqa: E402
-from mjx_o2o.agents import get_agent  # noqa: E402
+from mjx_o2o.agents import common, get_agent  # noqa: E402
 from mjx_o2o.data import buffer as replay  # noqa: E402
 
 # Dense fp32 (TF32 tensor-core) peak and HBM bandwidth of the cards the device tool lends.
@@ -50,7 +53,8 @@ def scanned_updates(agent, config, num_updates: int, unroll: int):
     return run
 
 
-def measure(num_runs: int, batch_size: int, unroll: int, updates: int, data, repeats: int) -> dict:
+def measure(num_runs: int, batch_size: int, unroll: int, flat: bool, updates: int, data, repeats: int) -> dict:
+    common.make_optimizer = (lambda lr: optax.flatten(optax.adam(lr))) if flat else (lambda lr: optax.adam(lr))
     agent = get_agent("fql")
     config = configs.agent_config("fql", "cube-double", overrides={
         "hidden_dims": CUBE_DOUBLE["hidden_dims"], "batch_size": batch_size})
@@ -70,7 +74,7 @@ def measure(num_runs: int, batch_size: int, unroll: int, updates: int, data, rep
         jax.tree.map(lambda x: x[0], states),
         replay.sample(data, keys[0], batch_size), keys[0]).compile().cost_analysis()
     single = single[0] if isinstance(single, list) else single
-    return {"runs": num_runs, "batch_size": batch_size, "unroll": unroll, "updates_per_call": updates,
+    return {"runs": num_runs, "batch_size": batch_size, "unroll": unroll, "flat_adam": flat, "updates_per_call": updates,
             "compile_s": round(compile_s, 2), "seconds_per_update_per_run": best / updates,
             "updates_per_s_per_run": round(updates / best, 1),
             "updates_per_s_total": round(num_runs * updates / best, 1),
@@ -84,7 +88,7 @@ def main() -> None:
     parser.add_argument("--out", type=Path, required=True)
     parser.add_argument("--quick", action="store_true", help="tiny sizes, to check the script on a CPU")
     parser.add_argument("--cases", default="1/256/1,8/256/1,1/256/4,8/256/4,1/1024/1,1/4096/1",
-                        help="runs/batch/unroll triples")
+                        help="runs/batch/unroll[/flat] cases")
     args = parser.parse_args()
     if args.quick:
         CUBE_DOUBLE["hidden_dims"] = (32, 32)
@@ -94,8 +98,9 @@ def main() -> None:
     peaks = CARD_PEAKS.get(card)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     for case in args.cases.split(","):
-        runs, batch, unroll = (int(v) for v in case.split("/"))
-        entry = measure(runs, batch, unroll, updates, data, repeats)
+        fields = case.split("/")
+        runs, batch, unroll = (int(v) for v in fields[:3])
+        entry = measure(runs, batch, unroll, fields[3:] == ["flat"], updates, data, repeats)
         if peaks:
             entry["floor_s_tf32"] = entry["flops_per_update"] / peaks["tf32_flops"]
             entry["floor_s_fp32"] = entry["flops_per_update"] / peaks["fp32_flops"]
