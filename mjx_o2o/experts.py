@@ -132,11 +132,7 @@ class ExpertTrainer:
         random_actions = jax.random.uniform(random_rng, policy_actions.shape, minval=-1.0, maxval=1.0)
         actions = jnp.where(ready, policy_actions, random_actions)
         next_state = self.train_env.step(run.env_state, actions)
-        terminated = next_state.done * (1.0 - next_state.info["truncation"])
-        buffer = replay.insert(run.buffer, {
-            "observations": run.env_state.obs, "actions": actions, "rewards": next_state.reward,
-            "next_observations": next_state.info["final_obs"], "masks": 1.0 - terminated,
-            "terminals": next_state.done})
+        buffer = replay.insert(run.buffer, replay.step_transitions(run.env_state, actions, next_state))
         update_shapes = jax.eval_shape(self._updates, run.agent, buffer, update_rng)[1]
         skip = lambda agent, *_: (agent, jax.tree.map(lambda s: jnp.zeros(s.shape, s.dtype), update_shapes))
         agent, update_metrics = jax.lax.cond(ready, self._updates, skip, run.agent, buffer, update_rng)

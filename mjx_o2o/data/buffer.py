@@ -61,3 +61,12 @@ def sample_mixture(offline: ReplayBuffer, online: ReplayBuffer, rng: jax.Array, 
     offline_rng, online_rng = jax.random.split(rng)
     parts = [sample(offline, offline_rng, num_offline), sample(online, online_rng, batch_size - num_offline)]
     return {k: jnp.concatenate([p[k] for p in parts]) for k in parts[0]}
+
+
+def step_transitions(state, actions: jax.Array, next_state) -> dict[str, jax.Array]:
+    """The rows one step of auto-resetting envs adds: next_observations is the obs the step reached (before any
+    reset), and only a termination, not a time-limit truncation, zeroes the mask."""
+    terminated = next_state.done * (1.0 - next_state.info["truncation"])
+    return {"observations": state.obs, "actions": actions, "rewards": next_state.reward,
+            "next_observations": next_state.info["final_obs"], "masks": 1.0 - terminated,
+            "terminals": next_state.done}

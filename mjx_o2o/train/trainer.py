@@ -142,11 +142,7 @@ class Trainer:
             rng, act_rng, update_rng = jax.random.split(run.rng, 3)
             actions = self.agent.act(run.agent, run.env_state.obs, act_rng, False)
             next_state = self.train_env.step(run.env_state, actions)
-            terminated = next_state.done * (1.0 - next_state.info["truncation"])
-            buffer = replay.insert(run.buffer, {
-                "observations": run.env_state.obs, "actions": actions, "rewards": next_state.reward,
-                "next_observations": next_state.info["final_obs"], "masks": 1.0 - terminated,
-                "terminals": next_state.done})
+            buffer = replay.insert(run.buffer, replay.step_transitions(run.env_state, actions, next_state))
             agent_state, metrics = run.agent, {}
             if update:
                 def update_step(agent_state, key):
