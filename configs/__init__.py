@@ -1,10 +1,12 @@
-"""Hyper-parameters: configs/<agent>.py holds each agent's defaults and per-task overrides; configs/test/ the
-CPU-scale presets. `agent_config(...)` resolves them, in the order defaults < task < preset < user overrides."""
+"""Hyper-parameters: configs/shared.py holds the defaults and per-task overrides all agents share,
+configs/<agent>.py each agent's own; configs/test/ the CPU-scale presets. `agent_config(...)` resolves them, in
+the order defaults (shared < agent) < task (shared < agent) < preset < user overrides."""
 
 from __future__ import annotations
 
 import importlib
 
+from configs import shared
 from envs.registry import parse
 from mjx_o2o.agents import get_agent
 from mjx_o2o.agents.common import config_from_dict
@@ -14,7 +16,8 @@ def agent_values(agent: str, env_name: str, preset: str | None = None, overrides
     get_agent(agent)  # validates the name
     module = importlib.import_module(f"configs.{agent}")
     family = parse(env_name)[0].family
-    values = {**module.DEFAULTS, **module.TASK_OVERRIDES.get(family, {})}
+    values = {**shared.DEFAULTS, **module.DEFAULTS,
+              **shared.TASK_OVERRIDES.get(family, {}), **module.TASK_OVERRIDES.get(family, {})}
     if preset is not None:
         values.update(preset_module(preset).AGENT_OVERRIDES.get("*", {}))
         values.update(preset_module(preset).AGENT_OVERRIDES.get(agent, {}))

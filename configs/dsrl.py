@@ -4,21 +4,15 @@ i.e. target_entropy_scale = 1.0)."""
 
 DEFAULTS = dict(
     hidden_dims=(512, 512, 512, 512),
-    lr=3e-4,
-    batch_size=256,
-    discount=0.99,
-    tau=0.005,
     noise_scale=1.0,
     flow_steps=10,
-    num_critics=2,
     target_entropy_scale=0.5,
     init_entropy_coef=1.0,
-    actor_layer_norm=True,
 )
 
 TASK_OVERRIDES = {
     "cube-single": dict(noise_scale=1.0),
     "cube-double": dict(noise_scale=1.0),
-    "antsoccer-arena": dict(noise_scale=1.0, discount=0.995),
+    "antsoccer-arena": dict(noise_scale=1.0),
     "pointmass": dict(noise_scale=1.0),
 }

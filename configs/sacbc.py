@@ -2,21 +2,15 @@
 
 DEFAULTS = dict(
     hidden_dims=(256, 256, 256, 256),
-    lr=3e-4,
-    batch_size=256,
-    discount=0.99,
-    tau=0.005,
     alpha=100.0,
-    num_critics=2,
     q_agg="mean",
     target_entropy_scale=0.5,
     init_entropy_coef=1.0,
-    actor_layer_norm=True,
 )
 
 TASK_OVERRIDES = {
     "cube-single": dict(alpha=100.0),
     "cube-double": dict(alpha=100.0),
-    "antsoccer-arena": dict(alpha=30.0, discount=0.995),
+    "antsoccer-arena": dict(alpha=30.0),
     "pointmass": dict(alpha=3.0),
 }
