@@ -4,7 +4,8 @@ The agent protocol (one module per algorithm):
     init(rng, obs_size, action_size, config) -> AgentState
     update(agent_state, batch, rng) -> (agent_state, metrics)
     act(agent_state, obs, rng, deterministic) -> actions in [-1, 1]
-Each module also defines its frozen `Config` dataclass (values come from configs/<agent>.py) and lists in
+Each module also defines its frozen `Config` dataclass, a `BaseConfig` with the agent's own fields added (values
+come from configs/shared.py and configs/<agent>.py), and lists in
 `Config.sweepable` the float hyper-parameters that live in `AgentState.hparams` as arrays, so one jitted program
 can `vmap` over them (a hyper-parameter sweep) as it does over seeds.
 """
@@ -12,7 +13,7 @@ can `vmap` over them (a hyper-parameter sweep) as it does over seeds.
 from __future__ import annotations
 
 import dataclasses
-from typing import Any, Callable
+from typing import Any, Callable, ClassVar
 
 import jax
 import jax.numpy as jnp
@@ -20,6 +21,20 @@ import optax
 from flax import struct
 
 from mjx_o2o.agents.networks import polyak
+
+
+@dataclasses.dataclass(frozen=True)
+class BaseConfig:
+    """The hyper-parameters every agent has, read by the shared code here and by the trainer."""
+
+    hidden_dims: tuple[int, ...]
+    lr: float
+    batch_size: int
+    discount: float
+    tau: float  # polyak rate of the target networks
+    num_critics: int
+    actor_layer_norm: bool
+    sweepable: ClassVar[tuple[str, ...]] = ()
 
 
 @struct.dataclass
@@ -35,6 +50,18 @@ class AgentState:
 
 def make_optimizer(learning_rate: float) -> optax.GradientTransformation:
     return optax.adam(learning_rate)
+
+
+def example_inputs(obs_size: int, action_size: int) -> tuple[jax.Array, jax.Array, jax.Array]:
+    """One zero observation, action and flow time: what networks are initialised on."""
+    return jnp.zeros((1, obs_size)), jnp.zeros((1, action_size)), jnp.zeros((1, 1))
+
+
+def init_networks(rng: jax.Array, nets: dict, inputs: dict[str, tuple]) -> dict:
+    """Params of each network named in `inputs` (name -> example inputs), the i-th from the i-th key of
+    split(rng, len(inputs)), so each network has its own key."""
+    keys = jax.random.split(rng, len(inputs))
+    return {name: nets[name].init(key, *args) for key, (name, args) in zip(keys, inputs.items())}
 
 
 def create_state(config, params: dict, target_keys: tuple[str, ...], action_size: int) -> AgentState:
@@ -63,6 +90,11 @@ def gradient_step(state: AgentState, loss_fn: Callable[[dict], tuple[jax.Array, 
 def update_targets(state: AgentState, tau: float) -> AgentState:
     """Polyak-average every target network toward its online network."""
     return state.replace(target_params={k: polyak(v, state.params[k], tau) for k, v in state.target_params.items()})
+
+
+def td_target(batch: dict, discount: float, next_value: jax.Array) -> jax.Array:
+    """The backup y = r + γ·mask·next_value, a constant for the critic loss."""
+    return jax.lax.stop_gradient(batch["rewards"] + discount * batch["masks"] * next_value)
 
 
 def ensemble_td_loss(qs: jax.Array, target_q: jax.Array) -> jax.Array:

@@ -20,25 +20,18 @@ from typing import ClassVar
 import jax
 import jax.numpy as jnp
 
-from mjx_o2o.agents.common import (AgentState, aggregate, create_state, ensemble_td_loss, gradient_step,
-                                    update_targets)
+from mjx_o2o.agents.common import (AgentState, BaseConfig, aggregate, create_state, ensemble_td_loss, example_inputs,
+                                   gradient_step, init_networks, td_target, update_targets)
 from mjx_o2o.agents.networks import (Ensemble, TanhGaussian, VectorField, euler_flow, flow_matching_loss,
                                      tanh_gaussian_sample)
 
 
 @dataclasses.dataclass(frozen=True)
-class Config:
-    hidden_dims: tuple[int, ...]
-    lr: float
-    batch_size: int
-    discount: float
-    tau: float  # polyak rate of both the critic target and the BC-flow EMA
+class Config(BaseConfig):
     noise_scale: float  # σ_z: latent action z ∈ [−1, 1]^|A| enters the flow as σ_z·z
     flow_steps: int
-    num_critics: int
     target_entropy_scale: float  # target entropy = −scale·|A|: 0.5 as QAM's code; the seed's text says 1.0
     init_entropy_coef: float
-    actor_layer_norm: bool
     sweepable: ClassVar[tuple[str, ...]] = ("noise_scale",)
 
 
@@ -52,16 +45,10 @@ def _networks(config: Config, action_dim: int):
 
 
 def init(rng: jax.Array, obs_size: int, action_size: int, config: Config) -> AgentState:
-    nets = _networks(config, action_size)
-    obs, act, t = jnp.zeros((1, obs_size)), jnp.zeros((1, action_size)), jnp.zeros((1, 1))
-    keys = jax.random.split(rng, 4)
-    params = {
-        "critic": nets["critic"].init(keys[0], obs, act),
-        "latent_critic": nets["latent_critic"].init(keys[1], obs, act),
-        "bc_flow": nets["bc_flow"].init(keys[2], obs, act, t),
-        "latent_actor": nets["latent_actor"].init(keys[3], obs),
-        "log_entropy_coef": jnp.log(jnp.asarray(config.init_entropy_coef, jnp.float32)),
-    }
+    obs, act, t = example_inputs(obs_size, action_size)
+    params = init_networks(rng, _networks(config, action_size), {
+        "critic": (obs, act), "latent_critic": (obs, act), "bc_flow": (obs, act, t), "latent_actor": (obs,)})
+    params["log_entropy_coef"] = jnp.log(jnp.asarray(config.init_entropy_coef, jnp.float32))
     return create_state(config, params, target_keys=("critic", "bc_flow"), action_size=action_size)
 
 
@@ -87,7 +74,7 @@ def update(state: AgentState, batch: dict, rng: jax.Array) -> tuple[AgentState, 
                                           next_rng)
     next_actions = _flow_actions(state, next_obs, noise_scale * next_latent)
     next_q = aggregate(nets["critic"].apply(state.target_params["critic"], next_obs, next_actions), "mean")
-    target_q = jax.lax.stop_gradient(batch["rewards"] + config.discount * batch["masks"] * next_q)
+    target_q = td_target(batch, config.discount, next_q)
 
     distill_noise = jax.random.normal(distill_rng, actions.shape)
     distill_actions = _flow_actions(state, obs, distill_noise)

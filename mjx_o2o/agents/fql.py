@@ -13,24 +13,17 @@ from typing import ClassVar
 import jax
 import jax.numpy as jnp
 
-from mjx_o2o.agents.common import (AgentState, aggregate, create_state, ensemble_td_loss, gradient_step,
-                                    update_targets)
+from mjx_o2o.agents.common import (AgentState, BaseConfig, aggregate, create_state, ensemble_td_loss, example_inputs,
+                                   gradient_step, init_networks, td_target, update_targets)
 from mjx_o2o.agents.networks import Ensemble, VectorField, euler_flow, flow_matching_loss
 
 
 @dataclasses.dataclass(frozen=True)
-class Config:
-    hidden_dims: tuple[int, ...]
-    lr: float
-    batch_size: int
-    discount: float
-    tau: float
+class Config(BaseConfig):
     alpha: float  # distillation weight
     flow_steps: int
-    num_critics: int
     q_agg: str
     normalize_q_loss: bool  # scale the Q term by 1 / mean|Q| (stop-gradient), as the FQL reference's option
-    actor_layer_norm: bool
     sweepable: ClassVar[tuple[str, ...]] = ("alpha",)
 
 
@@ -43,14 +36,9 @@ def _networks(config: Config, action_dim: int):
 
 
 def init(rng: jax.Array, obs_size: int, action_size: int, config: Config) -> AgentState:
-    nets = _networks(config, action_size)
-    obs, act, t = jnp.zeros((1, obs_size)), jnp.zeros((1, action_size)), jnp.zeros((1, 1))
-    keys = jax.random.split(rng, 3)
-    params = {
-        "critic": nets["critic"].init(keys[0], obs, act),
-        "bc_flow": nets["bc_flow"].init(keys[1], obs, act, t),
-        "onestep": nets["onestep"].init(keys[2], obs, act),
-    }
+    obs, act, t = example_inputs(obs_size, action_size)
+    params = init_networks(rng, _networks(config, action_size),
+                           {"critic": (obs, act), "bc_flow": (obs, act, t), "onestep": (obs, act)})
     return create_state(config, params, target_keys=("critic",), action_size=action_size)
 
 
@@ -73,7 +61,7 @@ def update(state: AgentState, batch: dict, rng: jax.Array) -> tuple[AgentState, 
     next_actions = _onestep_actions(state, state.params, next_obs, _noise(state, next_obs, next_rng))
     next_q = aggregate(nets["critic"].apply(state.target_params["critic"], next_obs, next_actions),
                        config.q_agg)
-    target_q = jax.lax.stop_gradient(batch["rewards"] + config.discount * batch["masks"] * next_q)
+    target_q = td_target(batch, config.discount, next_q)
 
     noise = jax.random.normal(noise_rng, actions.shape)
     flow = lambda o, x, t: nets["bc_flow"].apply(state.params["bc_flow"], o, x, t)

@@ -15,23 +15,16 @@ from typing import ClassVar
 import jax
 import jax.numpy as jnp
 
-from mjx_o2o.agents.common import (AgentState, aggregate, create_state, ensemble_td_loss, gradient_step,
-                                    update_targets)
+from mjx_o2o.agents.common import (AgentState, BaseConfig, aggregate, create_state, ensemble_td_loss, example_inputs,
+                                   gradient_step, init_networks, td_target, update_targets)
 from mjx_o2o.agents.networks import MLP, Ensemble, VectorField, euler_flow, flow_matching_loss
 
 
 @dataclasses.dataclass(frozen=True)
-class Config:
-    hidden_dims: tuple[int, ...]
-    lr: float
-    batch_size: int
-    discount: float
-    tau: float
+class Config(BaseConfig):
     expectile: float  # τ of the expectile loss on V, in [0.5, 1)
     num_samples: int  # N candidates of best-of-N sampling
     flow_steps: int
-    num_critics: int
-    actor_layer_norm: bool
     sweepable: ClassVar[tuple[str, ...]] = ("expectile",)
 
 
@@ -44,14 +37,9 @@ def _networks(config: Config, action_dim: int):
 
 
 def init(rng: jax.Array, obs_size: int, action_size: int, config: Config) -> AgentState:
-    nets = _networks(config, action_size)
-    obs, act, t = jnp.zeros((1, obs_size)), jnp.zeros((1, action_size)), jnp.zeros((1, 1))
-    keys = jax.random.split(rng, 3)
-    params = {
-        "critic": nets["critic"].init(keys[0], obs, act),
-        "value": nets["value"].init(keys[1], obs),
-        "bc_flow": nets["bc_flow"].init(keys[2], obs, act, t),
-    }
+    obs, act, t = example_inputs(obs_size, action_size)
+    params = init_networks(rng, _networks(config, action_size),
+                           {"critic": (obs, act), "value": (obs,), "bc_flow": (obs, act, t)})
     return create_state(config, params, target_keys=("critic",), action_size=action_size)
 
 
@@ -70,7 +58,7 @@ def update(state: AgentState, batch: dict, rng: jax.Array) -> tuple[AgentState, 
 
     def loss_fn(params):
         next_v = nets["value"].apply(jax.lax.stop_gradient(params["value"]), batch["next_observations"])[..., 0]
-        target_q = batch["rewards"] + config.discount * batch["masks"] * next_v
+        target_q = td_target(batch, config.discount, next_v)
         qs = nets["critic"].apply(params["critic"], obs, actions)
         critic_loss = ensemble_td_loss(qs, target_q)
 

@@ -21,8 +21,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from mjx_o2o.agents.common import (AgentState, aggregate, create_state, ensemble_td_loss, gradient_step,
-                                    update_targets)
+from mjx_o2o.agents.common import (AgentState, BaseConfig, aggregate, create_state, ensemble_td_loss, example_inputs,
+                                   gradient_step, init_networks, td_target, update_targets)
 from mjx_o2o.agents.networks import Ensemble, VectorField
 
 COSINE_OFFSET = 0.008
@@ -30,21 +30,14 @@ MAX_BETA = 0.999
 
 
 @dataclasses.dataclass(frozen=True)
-class Config:
-    hidden_dims: tuple[int, ...]
-    lr: float
-    batch_size: int
-    discount: float
-    tau: float
+class Config(BaseConfig):
     inv_temp: float  # η: the score is matched to η∇_a Q
     alpha: float  # weight of the plain DDPM (BC) loss
     diffusion_steps: int  # T
     beta_schedule: str  # 'cosine' (the seed's) or 'vp' (QAM's default)
     q_grad_at: str  # 'noisy' (∇Q at ã_t, QAM) or 'data' (∇Q at a)
     clip_sampler: bool  # clip each intermediate x_t to [−1, 1] while sampling
-    num_critics: int
     q_agg: str  # critic backup over target Qs: 'min' as the seed
-    actor_layer_norm: bool
     sweepable: ClassVar[tuple[str, ...]] = ("inv_temp", "alpha")
 
 
@@ -87,10 +80,8 @@ def init(rng: jax.Array, obs_size: int, action_size: int, config: Config) -> Age
     ddpm_schedule(config.beta_schedule, config.diffusion_steps)  # validates the name
     if config.q_grad_at not in ("noisy", "data"):
         raise ValueError(f"q_grad_at must be 'noisy' or 'data', not {config.q_grad_at!r}.")
-    nets = _networks(config, action_size)
-    obs, act, t = jnp.zeros((1, obs_size)), jnp.zeros((1, action_size)), jnp.zeros((1, 1))
-    critic_rng, eps_rng = jax.random.split(rng)
-    params = {"critic": nets["critic"].init(critic_rng, obs, act), "eps": nets["eps"].init(eps_rng, obs, act, t)}
+    obs, act, t = example_inputs(obs_size, action_size)
+    params = init_networks(rng, _networks(config, action_size), {"critic": (obs, act), "eps": (obs, act, t)})
     return create_state(config, params, target_keys=("critic",), action_size=action_size)
 
 
@@ -137,7 +128,7 @@ def update(state: AgentState, batch: dict, rng: jax.Array) -> tuple[AgentState, 
 
     next_actions = ddpm_sample(state, state.params["eps"], next_obs, next_rng)
     next_q = aggregate(nets["critic"].apply(state.target_params["critic"], next_obs, next_actions), config.q_agg)
-    target_q = jax.lax.stop_gradient(batch["rewards"] + config.discount * batch["masks"] * next_q)
+    target_q = td_target(batch, config.discount, next_q)
 
     t = jax.random.randint(time_rng, actions.shape[:-1] + (1,), 1, config.diffusion_steps + 1)
     noise = jax.random.normal(noise_rng, actions.shape)

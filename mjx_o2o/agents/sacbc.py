@@ -13,24 +13,17 @@ from typing import ClassVar
 import jax
 import jax.numpy as jnp
 
-from mjx_o2o.agents.common import (AgentState, aggregate, create_state, ensemble_td_loss, gradient_step,
-                                    update_targets)
+from mjx_o2o.agents.common import (AgentState, BaseConfig, aggregate, create_state, ensemble_td_loss, example_inputs,
+                                   gradient_step, init_networks, td_target, update_targets)
 from mjx_o2o.agents.networks import Ensemble, TanhGaussian, tanh_gaussian_sample
 
 
 @dataclasses.dataclass(frozen=True)
-class Config:
-    hidden_dims: tuple[int, ...]
-    lr: float
-    batch_size: int
-    discount: float
-    tau: float
+class Config(BaseConfig):
     alpha: float  # BC weight
-    num_critics: int
     q_agg: str
     target_entropy_scale: float  # target entropy = −scale·|A|
     init_entropy_coef: float
-    actor_layer_norm: bool
     sweepable: ClassVar[tuple[str, ...]] = ("alpha",)
 
 
@@ -40,14 +33,9 @@ def _networks(config: Config, action_dim: int):
 
 
 def init(rng: jax.Array, obs_size: int, action_size: int, config: Config) -> AgentState:
-    nets = _networks(config, action_size)
-    obs, act = jnp.zeros((1, obs_size)), jnp.zeros((1, action_size))
-    critic_rng, actor_rng = jax.random.split(rng)
-    params = {
-        "critic": nets["critic"].init(critic_rng, obs, act),
-        "actor": nets["actor"].init(actor_rng, obs),
-        "log_entropy_coef": jnp.log(jnp.asarray(config.init_entropy_coef, jnp.float32)),
-    }
+    obs, act, _ = example_inputs(obs_size, action_size)
+    params = init_networks(rng, _networks(config, action_size), {"critic": (obs, act), "actor": (obs,)})
+    params["log_entropy_coef"] = jnp.log(jnp.asarray(config.init_entropy_coef, jnp.float32))
     return create_state(config, params, target_keys=("critic",), action_size=action_size)
 
 
@@ -62,7 +50,7 @@ def update(state: AgentState, batch: dict, rng: jax.Array) -> tuple[AgentState, 
                                            next_rng)
     next_q = aggregate(nets["critic"].apply(state.target_params["critic"], batch["next_observations"], next_actions),
                        config.q_agg)
-    target_q = jax.lax.stop_gradient(batch["rewards"] + config.discount * batch["masks"] * next_q)
+    target_q = td_target(batch, config.discount, next_q)
 
     def loss_fn(params):
         qs = nets["critic"].apply(params["critic"], obs, actions)
