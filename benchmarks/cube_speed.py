@@ -12,71 +12,32 @@ agreement are measured together on the same card.
 from __future__ import annotations
 
 import argparse
-import datetime
-import json
 import sys
 import time
 from pathlib import Path
 
 import jax
-import jax.numpy as jnp
-import mujoco
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from benchmarks.cube_fidelity import HORIZON, drift_summary  # noqa: E402
+from benchmarks.env_speed import record, replay_observations, results_file, throughput  # noqa: E402
 from envs.manipspace.cube_env import CubeEnv  # noqa: E402
 
-STEPS_PER_CALL = 10
 
-
-def throughput(env: CubeEnv, batch: int, repeats: int) -> dict:
-    def rollout(state, rng):
-        def body(state, rng):
-            action = jax.random.uniform(rng, (batch, 5), minval=-1.0, maxval=1.0)
-            return jax.vmap(env.step)(state, action), None
-
-        state, _ = jax.lax.scan(body, state, jax.random.split(rng, STEPS_PER_CALL))
-        return state
-
+def throughput_from_reset(env: CubeEnv, batch: int, repeats: int) -> dict:
+    """`throughput` from `batch` fresh resets, with the compile time of the batched reset."""
     reset = jax.jit(jax.vmap(env.reset))
     started = time.time()
     state = jax.block_until_ready(reset(jax.random.split(jax.random.PRNGKey(0), batch)))
     reset_compile = time.time() - started
-    run = jax.jit(rollout)
-    started = time.time()
-    compiled = run.lower(state, jax.random.PRNGKey(1)).compile()
-    compile_s = time.time() - started
-    state = jax.block_until_ready(compiled(state, jax.random.PRNGKey(1)))
-    started = time.time()
-    for i in range(repeats):
-        state = compiled(state, jax.random.PRNGKey(2 + i))
-    jax.block_until_ready(state)
-    elapsed = time.time() - started
-    stats = jax.devices()[0].memory_stats() or {}
-    return {"batch": batch, "env_steps_per_s": batch * STEPS_PER_CALL * repeats / elapsed,
-            "step_compile_s": compile_s, "reset_compile_s": reset_compile,
-            "peak_memory_gb": stats.get("peak_bytes_in_use", 0) / 2**30,
-            "finite": bool(jnp.all(jnp.isfinite(state.obs)))}
+    return {**throughput(env, state, repeats), "reset_compile_s": reset_compile}
 
 
 def variant_drift(env: CubeEnv, reference: dict) -> dict:
     key = f"cube{env.num_cubes}"
-    qpos, qvel = reference[f"{key}_qpos"], reference[f"{key}_qvel"]
-    actions = jnp.asarray(reference[f"{key}_actions"], jnp.float32)
-
-    @jax.jit
-    def rollout(qpos, qvel, actions):
-        state = jax.vmap(env.reset_to)(jax.random.split(jax.random.PRNGKey(0), qpos.shape[0]), qpos, qvel)
-
-        def body(state, action):
-            state = jax.vmap(env.step)(state, action)
-            return state, state.obs
-
-        return jax.lax.scan(body, state, jnp.swapaxes(actions, 0, 1))[1]
-
-    ours = np.swapaxes(np.asarray(rollout(jnp.asarray(qpos, jnp.float32), jnp.asarray(qvel, jnp.float32), actions)), 0, 1)
+    ours = replay_observations(env, reference[f"{key}_qpos"], reference[f"{key}_qvel"], reference[f"{key}_actions"])
     summary = drift_summary(ours, reference[f"{key}_obs"][:, :HORIZON], env.num_cubes)
     return {k: (v if not isinstance(v, list) else {"step1": v[0], "step10": v[9], "step50": v[49]})
             for k, v in summary.items()}
@@ -94,12 +55,7 @@ def main():
     parser.add_argument("--reference", type=Path)
     parser.add_argument("--out-dir", type=Path, default=Path(__file__).parent / "results")
     args = parser.parse_args()
-    device = jax.devices()[0]
-    card = getattr(device, "device_kind", device.platform).replace(" ", "-")
-    out = args.out_dir / f"cube-speed-{card}.json"
-    results = {"card": device.device_kind, "date": datetime.datetime.now().isoformat(timespec="seconds"),
-               "command": " ".join(sys.argv), "versions": {"jax": jax.__version__, "mujoco": mujoco.__version__},
-               "steps_per_call": STEPS_PER_CALL, "runs": []}
+    out, results = results_file(args.out_dir, "cube-speed")
     reference = dict(np.load(args.reference)) if args.reference else None
     variants = args.variants.split(",")
     for scene_index, num_cubes in enumerate(int(s) for s in args.scenes.split(",")):
@@ -109,19 +65,13 @@ def main():
                           integrator=integrator)
             first = index == 0 and scene_index == 0
             batches = [int(b) for b in args.batches.split(",")] if first else [args.variant_batch]
+            scene = f"cube-{'single' if num_cubes == 1 else 'double'}"
             for batch in batches:
-                run = {"scene": f"cube-{'single' if num_cubes == 1 else 'double'}", "variant": variant,
-                       **throughput(env, batch, args.repeats)}
-                results["runs"].append(run)
-                print(json.dumps(run), flush=True)
-                out.parent.mkdir(parents=True, exist_ok=True)
-                out.write_text(json.dumps(results, indent=1))
+                record(out, results, {"scene": scene, "variant": variant,
+                                      **throughput_from_reset(env, batch, args.repeats)})
             if reference is not None and scene_index == 0:
-                run = {"scene": f"cube-{'single' if num_cubes == 1 else 'double'}", "variant": variant,
-                       "drift_vs_ogbench_cpu": variant_drift(env, reference)}
-                results["runs"].append(run)
-                print(json.dumps(run), flush=True)
-                out.write_text(json.dumps(results, indent=1))
+                record(out, results, {"scene": scene, "variant": variant,
+                                      "drift_vs_ogbench_cpu": variant_drift(env, reference)})
     print("wrote", out)
 
 
