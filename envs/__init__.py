@@ -1,11 +1,14 @@
 """MJX ports of OGBench tasks. Simulation only: nothing here imports mjx_o2o.
 
-Importing `envs` installs our plane–capsule collider into MJX (see envs/locomotion/mjx_fixes.py), so every env
-sees the same, C-faithful contact frames whatever the import order."""
+Importing `envs` installs two fixes into MJX, so every env sees C-faithful physics whatever the import order: our
+plane–capsule collider (envs/locomotion/mjx_fixes.py) and the float32-safe elliptic-cone line search
+(envs/manipspace/mjx_fixes.py)."""
 
 from envs.locomotion.mjx_fixes import install_plane_capsule_fix
+from envs.manipspace.mjx_fixes import install_elliptic_linesearch_fix
 from envs.registry import canonical_name, make, valid_names
 
 install_plane_capsule_fix()
+install_elliptic_linesearch_fix()
 
 __all__ = ["make", "canonical_name", "valid_names"]
