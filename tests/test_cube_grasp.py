@@ -21,7 +21,9 @@ BOX_ON_PLANE = """<mujoco><option cone="elliptic" impratio="10"/><worldbody><geo
 <body pos="0 0 0.0199"><freejoint/><geom type="box" size="0.02 0.02 0.02"/></body></worldbody></mujoco>"""
 
 # OGBench oracle episodes whose first grasp failed in MJX without the fix within GRASP_STEPS env steps (of 25
-# physics steps): seeds 2, 6, 14 twisted a finger linkage by 0.3-0.44 rad, seed 0's cube drifted 9 cm from C's.
+# physics steps) in a 16-episode batch: seeds 2, 6, 14 twisted a finger linkage by 0.30-0.44 rad, seed 0's cube
+# was 9 cm from C's. Which ones fail depends on float32 rounding, hence several: in this batch of 4, seeds 2
+# and 6 twist by 0.41 rad without the fix.
 GRASP_SEEDS = (0, 2, 6, 14)
 GRASP_STEPS = 4
 COUPLERS = [7, 11]  # qpos of the right/left coupler joints: ~0 in a grasp in C MuJoCo
