@@ -5,11 +5,11 @@ residual along the search line expanded, Tsqr = UU + alpha*(2*UV + alpha*VV), an
 contact at rest (sticking) has a tiny tangential residual that the Newton step cancels exactly, so at
 alpha ≈ 1 float32 rounds Tsqr to a tiny negative number (e.g. 4.9e-14 - 2*4.9e-14 + 4.9e-14 -> -4.4e-21):
 sqrt gives NaN, the zone masks multiply it by zero and keep it (0 * NaN = NaN), the line-search cost is NaN,
-no step is accepted, and the solver stops at its warm start with a gradient far from zero. C MuJoCo's line
-search (`mj_LSEval`) takes the root only where Tsqr > 0 and treats Tsqr <= 0 as no tangential force. In
-cube-double the second cube resting on the floor supplies such a contact at almost every step, so grasps
-failed there (benchmarks/cube_data.md, "cube-double grasps"). Clamping Tsqr at zero gives C's semantics; the
-patch changes no result where Tsqr > 0.
+and the solve stops at its warm start with a gradient far from zero (or takes the NaN end's step).
+C MuJoCo's line search (`CGeval`, engine_solver.c) takes the root only where Tsqr > 0 and treats Tsqr <= 0 as
+no tangential force. In cube-double the second cube resting on the floor supplies such contacts at every
+physics step of a grasp, so grasps failed there (benchmarks/cube_data.md, "cube-double grasps"). Clamping Tsqr at
+zero gives C's semantics; nothing changes where Tsqr > 0.
 """
 
 from __future__ import annotations
