@@ -2,8 +2,9 @@
 
 One process measures, under whatever `XLA_FLAGS` it was started with (so a driver can compare flag sets, e.g.
 CUDA-graph command buffers around the whole `lax.scan`):
-- scanned updates/s (cube-double shapes: obs 37, action 5, 4x512, alpha 300) for 1 and 8 vmapped runs, with the
-  scan unrolled 1x and 4x, and for batch sizes 256 / 1024 / 4096;
+- scanned updates/s as the run executes them (`trainer.offline_updates`; cube-double shapes: obs 37, action 5,
+  4x512, alpha 300) for 1 and 8 vmapped runs, with the scan unrolled 1x and 4x, and for batch sizes 256 / 1024
+  / 4096;
 - Adam on one flattened parameter vector (`optax.flatten`: one fused update instead of one per leaf), the
   `flat` option of a case;
 - XLA's own cost analysis of one update: FLOPs and bytes accessed, hence the time one update would take at
@@ -22,7 +23,6 @@ import datetime
 import json
 import os
 import sys
-import time
 from pathlib import Path
 
 import jax
@@ -30,46 +30,29 @@ import optax
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from benchmarks.train_speed import CUBE_DOUBLE, synthetic_data  # noqa: E402
+from benchmarks.train_speed import CUBE_DOUBLE, synthetic_data, timed  # noqa: E402
 import configs  # noqa: E402
 from mjx_o2o.agents import common, get_agent  # noqa: E402
 from mjx_o2o.data import buffer as replay  # noqa: E402
+from mjx_o2o.train.trainer import offline_updates  # noqa: E402
+
+ADAM = common.make_optimizer  # the agents' optimiser; the `flat` cases wrap it in optax.flatten
 
 # Dense fp32 (TF32 tensor-core) peak and HBM bandwidth of the cards the device tool lends.
 CARD_PEAKS = {"NVIDIA H100 80GB HBM3": {"tf32_flops": 494e12, "fp32_flops": 67e12, "hbm_bytes_s": 3.35e12},
               "NVIDIA H200": {"tf32_flops": 494e12, "fp32_flops": 67e12, "hbm_bytes_s": 4.8e12}}
 
 
-def scanned_updates(agent, config, num_updates: int, unroll: int):
-    def run(state, rng, data):
-        def body(carry, _):
-            state, rng = carry
-            rng, sample_rng, update_rng = jax.random.split(rng, 3)
-            state, metrics = agent.update(state, replay.sample(data, sample_rng, config.batch_size), update_rng)
-            return (state, rng), metrics["critic/loss"]
-
-        return jax.lax.scan(body, (state, rng), None, length=num_updates, unroll=unroll)
-
-    return run
-
-
 def measure(num_runs: int, batch_size: int, unroll: int, flat: bool, updates: int, data, repeats: int) -> dict:
-    common.make_optimizer = (lambda lr: optax.flatten(optax.adam(lr))) if flat else (lambda lr: optax.adam(lr))
+    common.make_optimizer = (lambda lr: optax.flatten(ADAM(lr))) if flat else ADAM
     agent = get_agent("fql")
     config = configs.agent_config("fql", "cube-double", overrides={
         "hidden_dims": CUBE_DOUBLE["hidden_dims"], "batch_size": batch_size})
     keys = jax.random.split(jax.random.PRNGKey(0), num_runs)
     states = jax.vmap(lambda k: agent.init(k, CUBE_DOUBLE["obs_size"], CUBE_DOUBLE["action_size"], config))(keys)
-    chunk = jax.jit(jax.vmap(scanned_updates(agent, config, updates, unroll), in_axes=(0, 0, None)))
-    t = time.perf_counter()
-    compiled = chunk.lower(states, keys, data).compile()
-    compile_s = time.perf_counter() - t
-    jax.block_until_ready(compiled(states, keys, data))
-    best = float("inf")
-    for _ in range(repeats):
-        t = time.perf_counter()
-        jax.block_until_ready(compiled(states, keys, data))
-        best = min(best, time.perf_counter() - t)
+    chunk = jax.jit(jax.vmap(lambda s, r, d: offline_updates(agent, s, r, d, batch_size, updates, unroll),
+                             in_axes=(0, 0, None)))
+    compile_s, best = timed(chunk, states, keys, data, repeats=repeats)
     single = jax.jit(agent.update).lower(
         jax.tree.map(lambda x: x[0], states),
         replay.sample(data, keys[0], batch_size), keys[0]).compile().cost_analysis()

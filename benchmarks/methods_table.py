@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import argparse
 import collections
-import csv
 import json
 import sys
 from pathlib import Path
@@ -24,14 +23,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
+from mjx_o2o.logging import read_rows  # noqa: E402
 from mjx_o2o.plots import plot_mean_curves  # noqa: E402
-
-
-def _rows(path: Path) -> list[dict]:
-    if not path.exists():
-        return []
-    with path.open() as f:
-        return list(csv.DictReader(f))
 
 
 def collect(group_dir: Path) -> dict[tuple[str, str, str], list[dict]]:
@@ -39,13 +32,13 @@ def collect(group_dir: Path) -> dict[tuple[str, str, str], list[dict]]:
     groups = collections.defaultdict(list)
     for flags_path in sorted(group_dir.glob("*/*/flags.json")):
         flags = json.loads(flags_path.read_text())
-        evals = _rows(flags_path.parent / "eval.csv")
+        evals = read_rows(flags_path.parent / "eval.csv")
         if not evals:
             continue
         run = flags["run"]
         groups[(run["env_name"], run["agent"], flags["run_name"])].append(
             {"dir": flags_path.parent, "flags": flags, "eval": evals,
-             "ogbench": [r for r in _rows(flags_path.parent / "eval_ogbench.csv") if r["sim"] == "ogbench"]})
+             "ogbench": [r for r in read_rows(flags_path.parent / "eval_ogbench.csv") if r["sim"] == "ogbench"]})
     return groups
 
 

@@ -28,19 +28,22 @@ class CsvLog:
         """Drop rows logged after `step` (they are redone when a run resumes from the checkpoint at `step`)."""
         if not self.path.exists():
             return
-        with self.path.open() as f:
-            rows = list(csv.DictReader(f))
-        kept = [r for r in rows if int(float(r["step"])) <= step]
+        kept = [r for r in read_rows(self.path) if int(float(r["step"])) <= step]
         with self.path.open("w", newline="") as f:
             writer = csv.DictWriter(f, self._columns)
             writer.writeheader()
             writer.writerows(kept)
 
     def rows(self) -> list[dict]:
-        if not self.path.exists():
-            return []
-        with self.path.open() as f:
-            return list(csv.DictReader(f))
+        return read_rows(self.path)
+
+
+def read_rows(path: Path) -> list[dict]:
+    """A CSV log's rows as dicts; none for a log not written yet (reading never creates the file)."""
+    if not path.exists():
+        return []
+    with path.open() as f:
+        return list(csv.DictReader(f))
 
 
 def write_json(path: Path, value: dict) -> None:

@@ -35,8 +35,9 @@ def retained_count(config: RunConfig, dataset_size: int) -> int:
 
 
 def offline_updates(agent: ModuleType, agent_state: AgentState, rng: jax.Array, data: replay.ReplayBuffer,
-                    batch_size: int, num_updates: int):
-    """`num_updates` agent updates on uniform batches of `data`, as one `lax.scan` (the offline phase's body)."""
+                    batch_size: int, num_updates: int, unroll: int = 1):
+    """`num_updates` agent updates on uniform batches of `data`, as one `lax.scan` (the offline phase's body);
+    `unroll` is the scan's, a speed knob that benchmarks/fql_speed_levers.py measures."""
 
     def body(carry, _):
         agent_state, rng = carry
@@ -44,7 +45,7 @@ def offline_updates(agent: ModuleType, agent_state: AgentState, rng: jax.Array, 
         agent_state, metrics = agent.update(agent_state, replay.sample(data, sample_rng, batch_size), update_rng)
         return (agent_state, rng), metrics
 
-    return jax.lax.scan(body, (agent_state, rng), None, length=num_updates)
+    return jax.lax.scan(body, (agent_state, rng), None, length=num_updates, unroll=unroll)
 
 
 class Trainer:
