@@ -135,6 +135,8 @@ def main() -> None:
     parser.add_argument("--parts", default="offline,online", help="which groups to measure")
     args = parser.parse_args()
     parts = args.parts.split(",")
+    if not parts or set(parts) - {"offline", "online"}:
+        parser.error(f"--parts {args.parts}: give offline, online or offline,online.")
     quick = args.quick
     if quick:
         CUBE_DOUBLE["hidden_dims"] = (32, 32)
