@@ -5,8 +5,8 @@ CUDA-graph command buffers around the whole `lax.scan`):
 - scanned updates/s as the run executes them (`trainer.offline_updates`; cube-double shapes: obs 37, action 5,
   4x512, alpha 300) for 1 and 8 vmapped runs, with the scan unrolled 1x and 4x, and for batch sizes 256 / 1024
   / 4096;
-- Adam on one flattened parameter vector (`optax.flatten`: one fused update instead of one per leaf), the
-  `flat` option of a case;
+- Adam on one raveled parameter vector (the agents' `common.make_optimizer`, one fused update) against Adam per
+  parameter array (`optax.adam`), the `leaf` option of a case;
 - XLA's own cost analysis of one update: FLOPs and bytes accessed, hence the time one update would take at
   the card's peak FLOP rate and memory bandwidth (the floor), against the measured time.
 
@@ -36,7 +36,7 @@ from mjx_o2o.agents import common, get_agent  # noqa: E402
 from mjx_o2o.data import buffer as replay  # noqa: E402
 from mjx_o2o.train.trainer import offline_updates  # noqa: E402
 
-ADAM = common.make_optimizer  # the agents' optimiser; the `flat` cases wrap it in optax.flatten
+RAVELED_ADAM = common.make_optimizer  # the agents' optimiser; the `leaf` cases swap in per-array Adam
 
 # Dense fp32 (TF32 tensor-core) peak and HBM bandwidth of the cards the device tool lends.
 CARD_PEAKS = {"NVIDIA H100 80GB HBM3": {"tf32_flops": 494e12, "fp32_flops": 67e12, "hbm_bytes_s": 3.35e12},
@@ -44,7 +44,7 @@ CARD_PEAKS = {"NVIDIA H100 80GB HBM3": {"tf32_flops": 494e12, "fp32_flops": 67e1
 
 
 def measure(num_runs: int, batch_size: int, unroll: int, flat: bool, updates: int, data, repeats: int) -> dict:
-    common.make_optimizer = (lambda lr: optax.flatten(ADAM(lr))) if flat else ADAM
+    common.make_optimizer = RAVELED_ADAM if flat else optax.adam
     agent = get_agent("fql")
     config = configs.agent_config("fql", "cube-double", overrides={
         "hidden_dims": CUBE_DOUBLE["hidden_dims"], "batch_size": batch_size})
@@ -70,20 +70,23 @@ def main() -> None:
     parser.add_argument("--label", required=True, help="name of this XLA_FLAGS setting")
     parser.add_argument("--out", type=Path, required=True)
     parser.add_argument("--quick", action="store_true", help="tiny sizes, to check the script on a CPU")
-    parser.add_argument("--cases", default="1/256/1,8/256/1,1/256/4,8/256/4,1/1024/1,1/4096/1",
-                        help="runs/batch/unroll[/flat] cases")
+    parser.add_argument("--cases", default="1/256/1/leaf,1/256/1,1/256/4,8/256/4,1/1024/4,1/4096/4",
+                        help="runs/batch/unroll[/leaf] cases (leaf: per-array Adam)")
     args = parser.parse_args()
     if args.quick:
         CUBE_DOUBLE["hidden_dims"] = (32, 32)
+    cases = [case.split("/") for case in args.cases.split(",")]
+    for fields in cases:
+        if len(fields) not in (3, 4) or not all(v.isdigit() for v in fields[:3]) or fields[3:] not in ([], ["leaf"]):
+            parser.error(f"case {'/'.join(fields)!r}: runs/batch/unroll, optionally followed by /leaf")
     updates, repeats, size = (20, 1, 10_000) if args.quick else (1000, 3, 1_000_000)
     data = replay.from_arrays(synthetic_data(CUBE_DOUBLE["obs_size"], CUBE_DOUBLE["action_size"], size))
     card = jax.devices()[0].device_kind
     peaks = CARD_PEAKS.get(card)
     args.out.parent.mkdir(parents=True, exist_ok=True)
-    for case in args.cases.split(","):
-        fields = case.split("/")
+    for fields in cases:
         runs, batch, unroll = (int(v) for v in fields[:3])
-        entry = measure(runs, batch, unroll, fields[3:] == ["flat"], updates, data, repeats)
+        entry = measure(runs, batch, unroll, fields[3:] != ["leaf"], updates, data, repeats)
         if peaks:
             entry["floor_s_tf32"] = entry["flops_per_update"] / peaks["tf32_flops"]
             entry["floor_s_fp32"] = entry["flops_per_update"] / peaks["fp32_flops"]

@@ -27,6 +27,7 @@ import envs  # noqa: E402
 from mjx_o2o.agents import get_agent  # noqa: E402
 from mjx_o2o.data import buffer as replay  # noqa: E402
 from mjx_o2o.data.datasets import relabel, to_transitions  # noqa: E402
+from mjx_o2o.train.config import RunConfig  # noqa: E402
 from mjx_o2o.train.trainer import Trainer, offline_updates  # noqa: E402
 
 CUBE_DOUBLE = dict(obs_size=37, action_size=5, hidden_dims=(512, 512, 512, 512), batch_size=256, alpha=300.0)
@@ -67,10 +68,11 @@ def bench_offline_scanned(num_runs: int, updates: int, dataset_size: int, repeat
     data = replay.from_arrays(synthetic_data(CUBE_DOUBLE["obs_size"], CUBE_DOUBLE["action_size"], dataset_size))
     keys = jax.random.split(jax.random.PRNGKey(0), num_runs)
     states = jax.vmap(lambda k: agent.init(k, CUBE_DOUBLE["obs_size"], CUBE_DOUBLE["action_size"], config))(keys)
-    chunk = jax.jit(jax.vmap(lambda s, r, d: offline_updates(agent, s, r, d, config.batch_size, updates),
+    unroll = RunConfig().scan_unroll  # as the run executes its offline phase
+    chunk = jax.jit(jax.vmap(lambda s, r, d: offline_updates(agent, s, r, d, config.batch_size, updates, unroll),
                              in_axes=(0, 0, None)))
     compile_s, seconds = timed(chunk, states, keys, data, repeats=repeats)
-    return {"mode": "scanned", "runs": num_runs, "updates_per_call": updates, "compile_s": round(compile_s, 2),
+    return {"mode": "scanned", "runs": num_runs, "scan_unroll": unroll, "updates_per_call": updates, "compile_s": round(compile_s, 2),
             "updates_per_s_per_run": round(updates / seconds, 1),
             "updates_per_s_total": round(num_runs * updates / seconds, 1)}
 

@@ -61,6 +61,7 @@ def train(
     save_interval: Optional[int] = typer.Option(None, "--save-interval", "--save_interval"),
     num_envs: Optional[int] = typer.Option(None, "--num-envs", "--num_envs"),
     utd: Optional[int] = typer.Option(None, "--utd", help="updates per online env transition"),
+    scan_unroll: Optional[int] = typer.Option(None, "--scan-unroll", help="unroll of the scanned update loops (speed)"),
     buffer_capacity: Optional[int] = typer.Option(None, "--replay-buffer-capacity", "--replay_buffer_capacity"),
     offline_data: Optional[int] = typer.Option(None, "--offline-data", "--offline_data"),
     offline_ratio: Optional[float] = typer.Option(None, "--offline-ratio", "--offline_ratio"),
@@ -102,9 +103,9 @@ def train(
         preset=preset, env_name=env, agent=agent, seeds=_parse_seeds(seed, seeds), run_group=run_group,
         run_name=run_name, offline_steps=offline_steps, online_steps=online_steps, log_interval=log_interval,
         eval_interval=eval_interval, eval_episodes=eval_episodes, eval_deterministic=eval_deterministic,
-        save_interval=save_interval, num_envs=num_envs, utd=utd, buffer_capacity=buffer_capacity,
-        offline_data=offline_data, offline_ratio=offline_ratio, wsrl_steps=wsrl_steps, dataset_path=dataset_path,
-        exp_dir=exp_dir, checkpoint_dir=checkpoint_dir, resume=resume, progress=progress)
+        save_interval=save_interval, num_envs=num_envs, utd=utd, scan_unroll=scan_unroll,
+        buffer_capacity=buffer_capacity, offline_data=offline_data, offline_ratio=offline_ratio,
+        wsrl_steps=wsrl_steps, dataset_path=dataset_path, exp_dir=exp_dir, checkpoint_dir=checkpoint_dir, resume=resume, progress=progress)
     outputs = run_train(config, agent_overrides, sweep)
     for run_dir, row in zip(outputs.run_dirs, outputs.final_eval):
         typer.echo(f"{run_dir}: final success {float(row['eval/success_rate']):.3f}")

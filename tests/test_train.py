@@ -154,3 +154,30 @@ def test_invalid_run_settings_name_the_flag(tmp_path):
         _config(tmp_path, eval_interval=750).validate()
     with pytest.raises(ValueError, match="Unknown agent 'td3'"):
         configs.agent_config("td3", "pointmass")
+
+
+def test_speed_knobs_keep_the_updates(pointmass, monkeypatch):
+    """Scan unrolling and the raveled Adam change how updates compile, not what they compute: 8 FQL updates give
+    the same parameters with unroll 1 or 4, and with per-array Adam instead of the raveled one."""
+    import optax
+
+    from mjx_o2o.agents import common, get_agent
+    from mjx_o2o.data import buffer as replay
+    from mjx_o2o.data.datasets import load_for_env
+    from mjx_o2o.train.trainer import offline_updates
+
+    dataset, _ = load_for_env("pointmass", pointmass)
+    data = replay.from_arrays({k: dataset[k] for k in replay.TRANSITION_KEYS})
+    agent, config = get_agent("fql"), configs.agent_config("fql", "pointmass", preset="test")
+    rng = jax.random.PRNGKey(0)
+
+    def params_after(unroll):
+        state = agent.init(rng, dataset["observations"].shape[-1], dataset["actions"].shape[-1], config)
+        run = jax.jit(lambda s: offline_updates(agent, s, rng, data, config.batch_size, 8, unroll)[0][0])
+        return run(state).params
+
+    flat_rolled, flat_unrolled = params_after(1), params_after(4)
+    monkeypatch.setattr(common, "make_optimizer", optax.adam)
+    per_array = params_after(1)
+    for other in (flat_unrolled, per_array):
+        jax.tree.map(lambda a, b: np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-6), flat_rolled, other)

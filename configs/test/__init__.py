@@ -14,4 +14,5 @@ RUN_OVERRIDES = dict(
     save_interval=2_000,
     eval_episodes=16,
     num_envs=4,
+    scan_unroll=1,  # unrolling only pays on a GPU; on a CPU it lengthens compiles
 )

@@ -49,7 +49,9 @@ class AgentState:
 
 
 def make_optimizer(learning_rate: float) -> optax.GradientTransformation:
-    return optax.adam(learning_rate)
+    """Adam on all parameters raveled into one vector: one fused update instead of one per parameter array,
+    the same arithmetic elementwise (1.22x the FQL updates/s of per-array Adam on an H100, benchmarks/speed.md)."""
+    return optax.flatten(optax.adam(learning_rate))
 
 
 def example_inputs(obs_size: int, action_size: int) -> tuple[jax.Array, jax.Array, jax.Array]:

@@ -37,7 +37,8 @@ def retained_count(config: RunConfig, dataset_size: int) -> int:
 def offline_updates(agent: ModuleType, agent_state: AgentState, rng: jax.Array, data: replay.ReplayBuffer,
                     batch_size: int, num_updates: int, unroll: int = 1):
     """`num_updates` agent updates on uniform batches of `data`, as one `lax.scan` (the offline phase's body);
-    `unroll` is the scan's, a speed knob that benchmarks/fql_speed_levers.py measures."""
+    `unroll` is the scan's: on a GPU, fewer loop iterations cost less than the same updates rolled
+    (benchmarks/speed.md)."""
 
     def body(carry, _):
         agent_state, rng = carry
@@ -126,8 +127,8 @@ class Trainer:
 
     # --- compiled bodies (one run; vmapped above) --------------------------------------------------------------
     def _offline_chunk(self, run: RunState, offline_buffer: replay.ReplayBuffer):
-        (agent_state, rng), metrics = offline_updates(self.agent, run.agent, run.rng, offline_buffer,
-                                                      self.batch_size, self.config.log_interval)
+        (agent_state, rng), metrics = offline_updates(self.agent, run.agent, run.rng, offline_buffer, self.batch_size,
+                                                      self.config.log_interval, self.config.scan_unroll)
         run = run.replace(agent=agent_state, rng=rng, offline_step=run.offline_step + self.config.log_interval)
         return run, metrics
 
@@ -152,7 +153,8 @@ class Trainer:
                                              step_rng)
 
                 agent_state, metrics = jax.lax.scan(update_step, agent_state,
-                                                    jax.random.split(update_rng, updates_per_iteration))
+                                                    jax.random.split(update_rng, updates_per_iteration),
+                                                    unroll=min(self.config.scan_unroll, updates_per_iteration))
                 metrics = jax.tree.map(lambda m: m.mean(axis=0), metrics)
             metrics["online/episodes"] = next_state.done.sum()
             metrics["online/successes"] = (next_state.done * next_state.metrics["success"]).sum()
