@@ -1,8 +1,9 @@
-"""MJX contact physics of the cube grasp against C MuJoCo (CPU).
+"""MJX physics of the cube grasp against C MuJoCo (CPU): the contact solve and the gripper servo's integration.
 
 mujoco-mjx 3.17's elliptic-cone line search turned a float32-rounded negative squared tangential residual into
 a NaN cost, which stopped the constraint solve at its warm start; in cube-double the resting second cube's
-floor contacts triggered it in most grasps, twisting the finger linkages (envs/manipspace/mjx_fixes.py).
+floor contacts triggered it in most grasps, twisting the finger linkages (envs/manipspace/mjx_fixes.py). Its
+`implicitfast` also damped force-saturated servos, which C MuJoCo leaves free (same file).
 """
 
 from __future__ import annotations
@@ -47,6 +48,29 @@ def test_line_search_treats_a_rounded_negative_tangent_square_as_zero():
     for field in ("cost", "deriv_0", "deriv_1"):
         assert np.isfinite(getattr(rounded, field)), field
         np.testing.assert_allclose(getattr(rounded, field), getattr(exact, field), rtol=1e-6)
+
+
+# A position servo (kp 100, kv 10, force range ±5 N, as the gripper's) on a free hinge, under implicitfast.
+SERVO = """<mujoco><option integrator="implicitfast"/><worldbody><body><joint name="hinge" type="hinge" damping="0.1"/>
+<geom type="capsule" size="0.02" fromto="0 0 0 0.2 0 0" mass="0.1"/></body></worldbody><actuator>
+<position joint="hinge" kp="100" kv="10" forcerange="-5 5"/></actuator></mujoco>"""
+
+
+@pytest.mark.parametrize("target", [3.0, 0.01])
+def test_implicit_integration_of_a_saturated_servo_is_c_mujocos(target):
+    """Driven 3 rad away, the servo sits at its force limit for most of 50 steps: C MuJoCo then drops its -kv
+    from the implicit damping. Without the fix MJX ends 0.81 rad behind C; near its target (0.01) the servo
+    never saturates and nothing changes."""
+    model = mujoco.MjModel.from_xml_string(SERVO)
+    data = mujoco.MjData(model)
+    data.ctrl[:] = target
+    for _ in range(50):
+        mujoco.mj_step(model, data)
+    mx = mjx.put_model(model)
+    ours = jax.jit(lambda d: jax.lax.fori_loop(0, 50, lambda _, x: mjx.step(mx, x), d))(
+        mjx.make_data(mx).replace(ctrl=jnp.full(1, target, jnp.float32)))
+    np.testing.assert_allclose(ours.qpos, data.qpos, atol=1e-5)
+    np.testing.assert_allclose(ours.qvel, data.qvel, rtol=1e-5, atol=1e-5)
 
 
 def _first_grasps(seeds):

@@ -1,4 +1,7 @@
-"""A fix to MJX's elliptic-cone line search, which in float32 loses whole constraint solves to a NaN.
+"""Two fixes that make MJX's cube physics C MuJoCo's: the elliptic-cone line search, and the implicit
+integrator's actuator damping at the force limit.
+
+**Line search.** In float32, MJX loses whole constraint solves to a NaN here.
 
 mujoco-mjx 3.17's line search (`solver._LSPoint.create`) evaluates each elliptic contact's squared tangential
 residual along the search line expanded, Tsqr = UU + alpha*(2*UV + alpha*VV), and takes its square root. A
@@ -10,6 +13,15 @@ C MuJoCo's line search (`CGeval`, engine_solver.c) takes the root only where Tsq
 no tangential force. In cube-double the second cube resting on the floor supplies such contacts at every
 physics step of a grasp, so grasps failed there (benchmarks/cube_data.md, "cube-double grasps"). Clamping Tsqr at
 zero gives C's semantics; nothing changes where Tsqr > 0.
+
+**Actuator damping at the force limit.** `implicitfast` puts the velocity derivative of the actuator forces
+(a position servo's -kv) into the implicit mass matrix. C MuJoCo (`mjd_actuator_vel`, engine_derivative.c)
+skips an actuator whose force sits at its `forcerange` bound: that force no longer depends on velocity.
+mujoco-mjx 3.17's `derivative.deriv_smooth_vel` adds every actuator's term. The cube scenes' gripper servo
+(force range ±5 N at kv 10) saturates whenever it closes, and the arm servos (±150 / ±28 N) do in fast moves.
+There, MJX damps the joints that C leaves free, the fingers close on a cube ~6 mm higher, and cube-single
+oracle episodes drift apart by up to 25 cm (benchmarks/cube.md). Zeroing the term of saturated actuators
+gives C's semantics.
 """
 
 from __future__ import annotations
@@ -17,7 +29,7 @@ from __future__ import annotations
 import inspect
 import textwrap
 
-from mujoco.mjx._src import solver
+from mujoco.mjx._src import derivative, solver
 
 _EXPANDED_TSQR = "tsqr = uu + alpha * (2 * uv + alpha * vv)"
 _CLAMPED_TSQR = "tsqr = jp.maximum(uu + alpha * (2 * uv + alpha * vv), 0.0)"
@@ -37,3 +49,25 @@ def install_elliptic_linesearch_fix() -> None:
     exec(compile(source, "<mjx_fixes: _LSPoint.create>", "exec"), vars(solver), namespace)  # noqa: S102
     namespace["create"].clamps_tsqr = True
     solver._LSPoint.create = classmethod(namespace["create"])
+
+
+_ACTUATOR_VEL = "vel = bias_vel + gain_vel * ctrl"
+_UNSATURATED_ACTUATOR_VEL = (
+    "vel = jp.where(m.actuator_forcelimited & ((d.actuator_force <= m.actuator_forcerange[:, 0])"
+    " | (d.actuator_force >= m.actuator_forcerange[:, 1])), 0.0, bias_vel + gain_vel * ctrl)")
+
+
+def install_saturated_actuator_derivative_fix() -> None:
+    """Replace `derivative.deriv_smooth_vel` (which MJX's forward and inverse dynamics call through the module)
+    by the same source with the terms of force-saturated actuators zeroed; idempotent, takes effect at the next
+    trace. Raises if the installed MJX no longer computes the actuator term that way (recheck the fix)."""
+    if getattr(derivative.deriv_smooth_vel, "skips_saturated_actuators", False):
+        return
+    source = textwrap.dedent(inspect.getsource(derivative.deriv_smooth_vel))
+    if source.count(_ACTUATOR_VEL) != 1:
+        raise RuntimeError("mujoco-mjx's actuator velocity derivative changed; recheck envs/manipspace/mjx_fixes.py.")
+    namespace: dict = {}
+    exec(compile(source.replace(_ACTUATOR_VEL, _UNSATURATED_ACTUATOR_VEL), "<mjx_fixes: deriv_smooth_vel>", "exec"),
+         vars(derivative), namespace)  # noqa: S102
+    namespace["deriv_smooth_vel"].skips_saturated_actuators = True
+    derivative.deriv_smooth_vel = namespace["deriv_smooth_vel"]
