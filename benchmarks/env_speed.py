@@ -17,10 +17,11 @@ import numpy as np
 STEPS_PER_CALL = 10
 
 
-def throughput(env, state, repeats: int, budget_s: float | None = None) -> dict:
+def throughput(env, state, repeats: int, budget_s: float | None = None, final_stats=None) -> dict:
     """Steady-state env-steps/s of a jitted `lax.scan` of `STEPS_PER_CALL` vmapped steps from `state` (a batch of
     env states) with uniform random actions, over `repeats` timed calls after a warm-up call; with `budget_s`,
-    fewer calls where the warm-up says they would take longer than that (`timed_calls` then says how many)."""
+    fewer calls where the warm-up says they would take longer than that (`timed_calls` then says how many).
+    `final_stats(state) -> dict` adds entries computed on the last state."""
     batch = state.obs.shape[0]
 
     def rollout(state, rng):
@@ -47,7 +48,8 @@ def throughput(env, state, repeats: int, budget_s: float | None = None) -> dict:
             **({"timed_calls": repeats} if budget_s is not None else {}),
             "step_compile_s": compile_s,
             "peak_memory_gb": stats.get("peak_bytes_in_use", 0) / 2**30,
-            "finite": bool(jnp.all(jnp.isfinite(state.obs)))}
+            "finite": bool(jnp.all(jnp.isfinite(state.obs))),
+            **(final_stats(state) if final_stats is not None else {})}
 
 
 def replay_observations(env, qpos, qvel, actions) -> np.ndarray:

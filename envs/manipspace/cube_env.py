@@ -63,10 +63,18 @@ def z_quat(yaw: jax.Array) -> jax.Array:
 
 class CubeEnv(Env):
     """One cube scene and task. Options: `solver_iterations`, `ls_iterations` (MJX Newton solver; OGBench
-    uses 100 / 50) and `integrator` ('implicitfast' as OGBench, or 'euler')."""
+    uses 100 / 50), `integrator` ('implicitfast' as OGBench, or 'euler') and `impl`, MJX's backend: 'jax', or
+    'warp' (MuJoCo Warp through MJX's FFI; needs warp-lang, runs on CUDA or, slowly, CPU).
+
+    With 'warp', a jax.vmap of reset/step batches into one Warp call over all worlds, whose contacts share one
+    pool: `warp_worlds` is the largest batch the env will be vmapped over (the pool holds `warp_nconmax`
+    contacts per world; contacts past it are dropped and `data._impl.overflow` is set), and `warp_njmax` the
+    constraint rows per world. Merge warp states with `mjx.Data.where`, not `jax.tree.map(jnp.where, ...)`,
+    which would give the shared contact pool a batch axis (so `AutoResetWrapper` is for 'jax' only)."""
 
     def __init__(self, num_cubes: int, task_id: int, solver_iterations: int = 100, ls_iterations: int = 50,
-                 integrator: str = "implicitfast"):
+                 integrator: str = "implicitfast", impl: str = "jax", warp_worlds: int = 1, warp_nconmax: int = 48,
+                 warp_njmax: int = 128):
         if num_cubes not in TASKS:
             raise ValueError(f"num_cubes must be 1 (cube-single) or 2 (cube-double), not {num_cubes}.")
         if task_id not in TASKS[num_cubes]:
@@ -82,7 +90,19 @@ class CubeEnv(Env):
         self.mj_model.opt.iterations = solver_iterations
         self.mj_model.opt.ls_iterations = ls_iterations
         self.mj_model.opt.integrator = integrators[integrator]
-        self.mjx_model = mjx.put_model(self.mj_model)
+        if impl not in ("jax", "warp"):
+            raise ValueError(f"impl must be 'jax' or 'warp', not {impl!r}.")
+        self.impl = impl
+        if impl == "jax":
+            self.mjx_model = mjx.put_model(self.mj_model)
+        else:
+            self.warp_sizes = {"naconmax": warp_worlds * warp_nconmax, "njmax": warp_njmax}
+            self.mjx_model = mjx.put_model(self.mj_model, impl="warp")
+            # MuJoCo Warp computes cfrc_ext (the pad-contact observation) inside step/forward when this static
+            # option is on; it is used for the last substep of an env step and for resets only.
+            opt = self.mjx_model.opt
+            rne_opt = opt.replace(_impl=opt._impl.replace(run_rne_postconstraint=True))
+            self._rne_model = self.mjx_model.replace(opt=rne_opt)
 
         model = self.mj_model
         self.arm_qpos_ids = np.array([model.jnt_qposadr[model.joint(n).id] for n in ARM_JOINTS])
@@ -191,11 +211,15 @@ class CubeEnv(Env):
             raise ValueError(f"reset_to needs qpos of shape ({self.mj_model.nq},) and qvel ({self.mj_model.nv},), "
                              f"got {qpos.shape} and {qvel.shape}.")
         ctrl = jnp.zeros(self.mj_model.nu, jnp.float32) if ctrl is None else jnp.asarray(ctrl, jnp.float32)
-        data = mjx.make_data(self.mjx_model).replace(
+        blank = (mjx.make_data(self.mjx_model) if self.impl == "jax"
+                 else mjx.make_data(self.mj_model, impl="warp", **self.warp_sizes))
+        data = blank.replace(
             qpos=qpos, qvel=qvel, ctrl=ctrl,
             mocap_pos=jnp.asarray(self.goal_xyzs), mocap_quat=jnp.tile(jnp.array([1.0, 0, 0, 0]), (self.num_cubes, 1)))
-        data = mjx.forward(self.mjx_model, data)
-        data = mjx.rne_postconstraint(self.mjx_model, data)
+        if self.impl == "jax":
+            data = mjx.rne_postconstraint(self.mjx_model, mjx.forward(self.mjx_model, data))
+        else:
+            data = mjx.forward(self._rne_model, data)
         return self._state(data, rng)
 
     def reset(self, rng: jax.Array) -> State:
@@ -217,8 +241,11 @@ class CubeEnv(Env):
     def step(self, state: State, action: jax.Array) -> State:
         reward, success = self.reward_and_success(state.data.qpos)  # 'pre' timing, as OGBench
         data = state.data.replace(ctrl=self.control(state.data, action))
-        data = physics_steps(self.mjx_model, data, NUM_SUBSTEPS)
-        data = mjx.rne_postconstraint(self.mjx_model, data)
+        if self.impl == "jax":
+            data = physics_steps(self.mjx_model, data, NUM_SUBSTEPS)
+            data = mjx.rne_postconstraint(self.mjx_model, data)
+        else:
+            data = mjx.step(self._rne_model, physics_steps(self.mjx_model, data, NUM_SUBSTEPS - 1))
         return state.replace(data=data, obs=self.observe(data), reward=reward, done=success,
                              metrics={**state.metrics, "success": success})
 

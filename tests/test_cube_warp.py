@@ -1,0 +1,50 @@
+"""CubeEnv on MJX's MuJoCo Warp backend (`impl='warp'`) against C MuJoCo; skipped without warp-lang.
+
+Warp runs its kernels on the CPU too (LLVM, `warp/bin/warp-clang.so`), slowly: this test is about semantics.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+import pytest
+
+import envs  # noqa: F401  (installs the MJX fixes; the warp backend does not use them)
+
+pytest.importorskip("warp")
+
+
+@pytest.mark.slow
+def test_warp_cube_double_steps_like_c_mujoco():
+    """vmapped reset and env steps (IK control, 25 substeps, pad-contact observation) on Warp follow C MuJoCo
+    run with the same controls; the worlds share one contact pool, which keeps no batch axis."""
+    from envs.manipspace.cube_env import NUM_SUBSTEPS, CubeEnv
+
+    batch, steps = 2, 3
+    env = CubeEnv(2, 1, impl="warp", warp_worlds=batch)
+    state = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.PRNGKey(0), batch))
+    assert state.data._impl.contact__dist.shape == (batch * 48,)
+    start = jax.tree.map(np.asarray, (state.data.qpos, state.data.qvel))
+    step = jax.jit(jax.vmap(env.step))
+    actions = jnp.tile(jnp.array([0.3, -0.3, -1.0, 0.2, 1.0]), (batch, 1))
+    states = []
+    for _ in range(steps):
+        state = step(state, actions)
+        states.append(jax.tree.map(np.asarray, (state.data.qpos, state.data.ctrl, state.obs)))
+    assert not np.asarray(state.data._impl.overflow).any()
+
+    model = env.mj_model
+    for b in range(batch):
+        d = mujoco.MjData(model)
+        d.qpos[:], d.qvel[:], d.mocap_pos[:] = start[0][b], start[1][b], env.goal_xyzs
+        mujoco.mj_forward(model, d)
+        for qpos, ctrl, obs in states:
+            d.ctrl[:] = ctrl[b]
+            for _ in range(NUM_SUBSTEPS):
+                mujoco.mj_step(model, d)
+            np.testing.assert_allclose(qpos[b], d.qpos, atol=1e-4)
+            mujoco.mj_rnePostConstraint(model, d)
+            contact = np.clip(np.linalg.norm(d.cfrc_ext[env.pad_body_id]) / 50.0, 0.0, 1.0)
+            np.testing.assert_allclose(obs[b][18], contact, atol=1e-3)  # after arm qpos, qvel, pinch xyz, yaw, opening
