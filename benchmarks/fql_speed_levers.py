@@ -57,7 +57,8 @@ def measure(num_runs: int, batch_size: int, unroll: int, flat: bool, updates: in
         jax.tree.map(lambda x: x[0], states),
         replay.sample(data, keys[0], batch_size), keys[0]).compile().cost_analysis()
     single = single[0] if isinstance(single, list) else single
-    return {"runs": num_runs, "batch_size": batch_size, "unroll": unroll, "flat_adam": flat, "updates_per_call": updates,
+    return {"runs": num_runs, "batch_size": batch_size, "unroll": unroll, "flat_adam": flat,
+            "updates_per_call": updates,
             "compile_s": round(compile_s, 2), "seconds_per_update_per_run": best / updates,
             "updates_per_s_per_run": round(updates / best, 1),
             "updates_per_s_total": round(num_runs * updates / best, 1),

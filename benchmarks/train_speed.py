@@ -72,7 +72,8 @@ def bench_offline_scanned(num_runs: int, updates: int, dataset_size: int, repeat
     chunk = jax.jit(jax.vmap(lambda s, r, d: offline_updates(agent, s, r, d, config.batch_size, updates, unroll),
                              in_axes=(0, 0, None)))
     compile_s, seconds = timed(chunk, states, keys, data, repeats=repeats)
-    return {"mode": "scanned", "runs": num_runs, "scan_unroll": unroll, "updates_per_call": updates, "compile_s": round(compile_s, 2),
+    return {"mode": "scanned", "runs": num_runs, "scan_unroll": unroll, "updates_per_call": updates,
+            "compile_s": round(compile_s, 2),
             "updates_per_s_per_run": round(updates / seconds, 1),
             "updates_per_s_total": round(num_runs * updates / seconds, 1)}
 

@@ -105,7 +105,8 @@ def train(
         eval_interval=eval_interval, eval_episodes=eval_episodes, eval_deterministic=eval_deterministic,
         save_interval=save_interval, num_envs=num_envs, utd=utd, scan_unroll=scan_unroll,
         buffer_capacity=buffer_capacity, offline_data=offline_data, offline_ratio=offline_ratio,
-        wsrl_steps=wsrl_steps, dataset_path=dataset_path, exp_dir=exp_dir, checkpoint_dir=checkpoint_dir, resume=resume, progress=progress)
+        wsrl_steps=wsrl_steps, dataset_path=dataset_path, exp_dir=exp_dir, checkpoint_dir=checkpoint_dir,
+        resume=resume, progress=progress)
     outputs = run_train(config, agent_overrides, sweep)
     for run_dir, row in zip(outputs.run_dirs, outputs.final_eval):
         typer.echo(f"{run_dir}: final success {float(row['eval/success_rate']):.3f}")

@@ -51,9 +51,9 @@ def test_line_search_treats_a_rounded_negative_tangent_square_as_zero():
 
 
 # A position servo (kp 100, kv 10, force range ±5 N, as the gripper's) on a free hinge, under implicitfast.
-SERVO = """<mujoco><option integrator="implicitfast"/><worldbody><body><joint name="hinge" type="hinge" damping="0.1"/>
-<geom type="capsule" size="0.02" fromto="0 0 0 0.2 0 0" mass="0.1"/></body></worldbody><actuator>
-<position joint="hinge" kp="100" kv="10" forcerange="-5 5"/></actuator></mujoco>"""
+SERVO = """<mujoco><option integrator="implicitfast"/><worldbody><body>
+<joint name="hinge" type="hinge" damping="0.1"/><geom type="capsule" size="0.02" fromto="0 0 0 0.2 0 0" mass="0.1"/>
+</body></worldbody><actuator><position joint="hinge" kp="100" kv="10" forcerange="-5 5"/></actuator></mujoco>"""
 
 
 @pytest.mark.parametrize("target", [3.0, 0.01])

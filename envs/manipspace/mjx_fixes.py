@@ -19,9 +19,9 @@ zero gives C's semantics; nothing changes where Tsqr > 0.
 skips an actuator whose force sits at its `forcerange` bound: that force no longer depends on velocity.
 mujoco-mjx 3.17's `derivative.deriv_smooth_vel` adds every actuator's term. The cube scenes' gripper servo
 (force range ±5 N at kv 10) saturates whenever it closes, and the arm servos (±150 / ±28 N) do in fast moves.
-There, MJX damps the joints that C leaves free, the fingers close on a cube ~6 mm higher, and cube-single
-oracle episodes drift apart by up to 25 cm (benchmarks/cube.md). Zeroing the term of saturated actuators
-gives C's semantics.
+There, MJX damps the joints that C leaves free and the fingers close on a cube ~6 mm higher; in one paired
+cube-single oracle episode the cube rotated out of the grasp in MJX only (benchmarks/cube.md). Zeroing the
+term of saturated actuators gives C's semantics.
 """
 
 from __future__ import annotations
@@ -33,41 +33,40 @@ from mujoco.mjx._src import derivative, solver
 
 _EXPANDED_TSQR = "tsqr = uu + alpha * (2 * uv + alpha * vv)"
 _CLAMPED_TSQR = "tsqr = jp.maximum(uu + alpha * (2 * uv + alpha * vv), 0.0)"
-
-
-def install_elliptic_linesearch_fix() -> None:
-    """Replace `_LSPoint.create` by the same source with Tsqr clamped at zero; idempotent, takes effect at the
-    next trace. Raises if the installed MJX's line search no longer has the expanded Tsqr (recheck the fix)."""
-    create = solver._LSPoint.create.__func__
-    if getattr(create, "clamps_tsqr", False):
-        return
-    source = textwrap.dedent(inspect.getsource(create))
-    if source.count(_EXPANDED_TSQR) != 1:
-        raise RuntimeError("mujoco-mjx's elliptic line search changed; recheck envs/manipspace/mjx_fixes.py.")
-    source = source.replace("@classmethod\n", "", 1).replace(_EXPANDED_TSQR, _CLAMPED_TSQR)
-    namespace: dict = {}
-    exec(compile(source, "<mjx_fixes: _LSPoint.create>", "exec"), vars(solver), namespace)  # noqa: S102
-    namespace["create"].clamps_tsqr = True
-    solver._LSPoint.create = classmethod(namespace["create"])
-
-
 _ACTUATOR_VEL = "vel = bias_vel + gain_vel * ctrl"
 _UNSATURATED_ACTUATOR_VEL = (
     "vel = jp.where(m.actuator_forcelimited & ((d.actuator_force <= m.actuator_forcerange[:, 0])"
     " | (d.actuator_force >= m.actuator_forcerange[:, 1])), 0.0, bias_vel + gain_vel * ctrl)")
 
 
+def _rewritten(function, module, old: str, new: str, what: str):
+    """`function` recompiled in `module`'s namespace with its one line `old` replaced by `new`, marked as fixed
+    (`function.mjx_o2o_fixed`); a `@classmethod` decorator is dropped for the caller to reapply. Raises if the
+    installed MJX's source no longer holds `old` exactly once: `what` changed and the fix must be rechecked."""
+    source = textwrap.dedent(inspect.getsource(function))
+    if source.count(old) != 1:
+        raise RuntimeError(f"mujoco-mjx's {what} changed; recheck envs/manipspace/mjx_fixes.py.")
+    source = source.replace("@classmethod\n", "", 1).replace(old, new)
+    namespace: dict = {}
+    exec(compile(source, f"<mjx_fixes: {function.__qualname__}>", "exec"), vars(module), namespace)  # noqa: S102
+    fixed = namespace[function.__name__]
+    fixed.mjx_o2o_fixed = True
+    return fixed
+
+
+def install_elliptic_linesearch_fix() -> None:
+    """Replace `_LSPoint.create` by the same source with Tsqr clamped at zero; idempotent, takes effect at the
+    next trace. Raises if the installed MJX's line search no longer has the expanded Tsqr (recheck the fix)."""
+    create = solver._LSPoint.create.__func__
+    if not getattr(create, "mjx_o2o_fixed", False):
+        solver._LSPoint.create = classmethod(
+            _rewritten(create, solver, _EXPANDED_TSQR, _CLAMPED_TSQR, "elliptic line search"))
+
+
 def install_saturated_actuator_derivative_fix() -> None:
     """Replace `derivative.deriv_smooth_vel` (which MJX's forward and inverse dynamics call through the module)
     by the same source with the terms of force-saturated actuators zeroed; idempotent, takes effect at the next
     trace. Raises if the installed MJX no longer computes the actuator term that way (recheck the fix)."""
-    if getattr(derivative.deriv_smooth_vel, "skips_saturated_actuators", False):
-        return
-    source = textwrap.dedent(inspect.getsource(derivative.deriv_smooth_vel))
-    if source.count(_ACTUATOR_VEL) != 1:
-        raise RuntimeError("mujoco-mjx's actuator velocity derivative changed; recheck envs/manipspace/mjx_fixes.py.")
-    namespace: dict = {}
-    exec(compile(source.replace(_ACTUATOR_VEL, _UNSATURATED_ACTUATOR_VEL), "<mjx_fixes: deriv_smooth_vel>", "exec"),
-         vars(derivative), namespace)  # noqa: S102
-    namespace["deriv_smooth_vel"].skips_saturated_actuators = True
-    derivative.deriv_smooth_vel = namespace["deriv_smooth_vel"]
+    if not getattr(derivative.deriv_smooth_vel, "mjx_o2o_fixed", False):
+        derivative.deriv_smooth_vel = _rewritten(derivative.deriv_smooth_vel, derivative, _ACTUATOR_VEL,
+                                                 _UNSATURATED_ACTUATOR_VEL, "actuator velocity derivative")
