@@ -94,6 +94,9 @@ def oracle_success_rate(step_fn, reset_fn, num_cubes: int, episodes: int, seed: 
     return float(np.mean(successes))
 
 
+PARTS = ("observation", "drift", "oracle")
+
+
 def measure(num_cubes: int, args) -> dict:
     import jax
     import jax.numpy as jnp
@@ -103,49 +106,54 @@ def measure(num_cubes: int, args) -> dict:
     jitted = fidelity.JittedEnv(env)
     result = {}
 
-    qpos, qvel, ctrl = fidelity.play_states(cpu, args.states, seed=1)
-    started = time.time()
-    errors = fidelity.observation_errors(jitted, cpu, qpos, qvel, ctrl)
-    per_dim = errors["obs_error"]
-    result["observation"] = {
-        "num_states": len(qpos), "max_abs_error": float(per_dim.max()),
-        "max_abs_error_without_contact_dim": float(np.delete(per_dim, 18, axis=1).max()),
-        "contact_dim_max_abs_error": float(per_dim[:, 18].max()),
-        "fraction_states_all_dims_within_1e-4": float((per_dim.max(1) <= 1e-4).mean()),
-        "reward_equal_fraction": float(errors["reward_equal"].mean()),
-        "success_equal_fraction": float(errors["success_equal"].mean()),
-        "seconds": time.time() - started}
-    print(num_cubes, result["observation"], flush=True)
+    if "observation" in args.parts:
+        qpos, qvel, ctrl = fidelity.play_states(cpu, args.states, seed=1)
+        started = time.time()
+        errors = fidelity.observation_errors(jitted, cpu, qpos, qvel, ctrl)
+        per_dim = errors["obs_error"]
+        result["observation"] = {
+            "num_states": len(qpos), "max_abs_error": float(per_dim.max()),
+            "max_abs_error_without_contact_dim": float(np.delete(per_dim, 18, axis=1).max()),
+            "contact_dim_max_abs_error": float(per_dim[:, 18].max()),
+            "fraction_states_all_dims_within_1e-4": float((per_dim.max(1) <= 1e-4).mean()),
+            "reward_equal_fraction": float(errors["reward_equal"].mean()),
+            "success_equal_fraction": float(errors["success_equal"].mean()),
+            "seconds": time.time() - started}
+        print(num_cubes, result["observation"], flush=True)
 
-    segments = oracle_segments(cpu, args.drift, seed=2)
-    state = jitted.batch_reset_to(jax.random.split(jax.random.PRNGKey(0), args.drift),
-                                  jnp.asarray(segments["qpos"], jnp.float32), jnp.asarray(segments["qvel"], jnp.float32))
-    ours = []
-    for t in range(HORIZON):
-        state = jitted.batch_step(state, jnp.asarray(segments["actions"][:, t], jnp.float32))
-        ours.append(np.asarray(state.obs))
-    ours = np.stack(ours, 1)
-    result["drift"] = drift_summary(ours, segments["obs"], num_cubes)
-    print(num_cubes, "drift at 10/50:", result["drift"]["pinch_mean_m"][9], result["drift"]["cube_mean_m"][49], flush=True)
+    if "drift" in args.parts:
+        segments = oracle_segments(cpu, args.drift, seed=2)
+        state = jitted.batch_reset_to(jax.random.split(jax.random.PRNGKey(0), args.drift),
+                                      jnp.asarray(segments["qpos"], jnp.float32),
+                                      jnp.asarray(segments["qvel"], jnp.float32))
+        ours = []
+        for t in range(HORIZON):
+            state = jitted.batch_step(state, jnp.asarray(segments["actions"][:, t], jnp.float32))
+            ours.append(np.asarray(state.obs))
+        ours = np.stack(ours, 1)
+        result["drift"] = drift_summary(ours, segments["obs"], num_cubes)
+        print(num_cubes, "drift at 10/50:", result["drift"]["pinch_mean_m"][9], result["drift"]["cube_mean_m"][49],
+              flush=True)
 
-    def mjx_reset(episode):
-        nonlocal mjx_state
-        mjx_state = jitted.reset(jax.random.PRNGKey(episode))
-        return np.asarray(mjx_state.obs, np.float64)
+    if "oracle" in args.parts:
+        def mjx_reset(episode):
+            nonlocal mjx_state
+            mjx_state = jitted.reset(jax.random.PRNGKey(episode))
+            return np.asarray(mjx_state.obs, np.float64)
 
-    def mjx_step(action):
-        nonlocal mjx_state
-        mjx_state = jitted.step(mjx_state, jnp.asarray(action, jnp.float32))
-        return np.asarray(mjx_state.obs, np.float64)
+        def mjx_step(action):
+            nonlocal mjx_state
+            mjx_state = jitted.step(mjx_state, jnp.asarray(action, jnp.float32))
+            return np.asarray(mjx_state.obs, np.float64)
 
-    mjx_state = None
-    cpu_reset = lambda episode: cpu.reset(seed=episode)[0]
-    cpu_step = lambda action: cpu.unwrapped.step(action)[0]
-    result["oracle_subtask_success"] = {
-        "episodes": args.episodes,
-        "mjx": oracle_success_rate(mjx_step, mjx_reset, num_cubes, args.episodes, 3, cpu),
-        "cpu": oracle_success_rate(cpu_step, cpu_reset, num_cubes, args.episodes, 3, cpu)}
-    print(num_cubes, result["oracle_subtask_success"], flush=True)
+        mjx_state = None
+        cpu_reset = lambda episode: cpu.reset(seed=episode)[0]
+        cpu_step = lambda action: cpu.unwrapped.step(action)[0]
+        result["oracle_subtask_success"] = {
+            "episodes": args.episodes,
+            "mjx": oracle_success_rate(mjx_step, mjx_reset, num_cubes, args.episodes, 3, cpu),
+            "cpu": oracle_success_rate(cpu_step, cpu_reset, num_cubes, args.episodes, 3, cpu)}
+        print(num_cubes, result["oracle_subtask_success"], flush=True)
     return result
 
 
@@ -171,7 +179,11 @@ def main():
     parser.add_argument("--scenes", default="1,2", help="comma-separated cube counts")
     parser.add_argument("--write-reference", type=Path, help="store CPU oracle segments (npz) and exit")
     parser.add_argument("--out", type=Path, default=Path(__file__).parent / "results" / "cube-fidelity.json")
+    parser.add_argument("--parts", default=",".join(PARTS), help=f"which of {','.join(PARTS)} to measure")
     args = parser.parse_args()
+    args.parts = args.parts.split(",")
+    if not args.parts or set(args.parts) - set(PARTS):
+        parser.error(f"--parts {','.join(args.parts)}: give some of {','.join(PARTS)}.")
     scenes = [int(s) for s in args.scenes.split(",")]
     if args.write_reference:
         arrays = {}
