@@ -1,8 +1,10 @@
 """Time the trainer on one device: offline FQL updates/s (cube-double shapes) as the run executes them (scanned)
 against the FQL reference's way (one jitted update per Python-loop step, host-sampled numpy batch), for 1 and 8
-vmapped runs; and online env-steps/s + updates/s on the point-mass env for several num_envs.
+vmapped runs; online env-steps/s + updates/s on the point-mass env for several num_envs; and with `--parts
+cube-double` the pieces of a full cube-double run's wall clock: its online phase (env step + FQL updates) at
+num_envs 1 and 256 and one evaluation round (25 episodes of 500 steps), with their compile times.
 
-    python benchmarks/train_speed.py [--quick] [--out benchmarks/results]
+    python benchmarks/train_speed.py [--quick] [--parts offline,online,cube-double] [--out benchmarks/results]
 
 Writes `train-speed-<card>.json` with card, date, versions, command and every number.
 """
@@ -30,6 +32,7 @@ from mjx_o2o.data.datasets import relabel, to_transitions  # noqa: E402
 from mjx_o2o.train.config import RunConfig  # noqa: E402
 from mjx_o2o.train.trainer import Trainer, offline_updates  # noqa: E402
 
+PARTS = ("offline", "online", "cube-double")
 CUBE_DOUBLE = dict(obs_size=37, action_size=5, hidden_dims=(512, 512, 512, 512), batch_size=256, alpha=300.0)
 
 
@@ -44,7 +47,7 @@ def synthetic_data(obs_size: int, action_size: int, size: int, seed: int = 0) ->
 
 
 def timed(fn, *args, repeats: int):
-    """(compile seconds, best-of-`repeats` seconds per call) of a jitted function."""
+    """(compile seconds, best-of-`repeats` seconds per call, the compiled function) of a jitted function."""
     t = time.perf_counter()
     compiled = fn.lower(*args).compile()
     compile_s = time.perf_counter() - t
@@ -54,7 +57,7 @@ def timed(fn, *args, repeats: int):
         t = time.perf_counter()
         jax.block_until_ready(compiled(*args))
         best = min(best, time.perf_counter() - t)
-    return compile_s, best
+    return compile_s, best, compiled
 
 
 def fql_config(env_name: str):
@@ -71,7 +74,7 @@ def bench_offline_scanned(num_runs: int, updates: int, dataset_size: int, repeat
     unroll = RunConfig().scan_unroll  # as the run executes its offline phase
     chunk = jax.jit(jax.vmap(lambda s, r, d: offline_updates(agent, s, r, d, config.batch_size, updates, unroll),
                              in_axes=(0, 0, None)))
-    compile_s, seconds = timed(chunk, states, keys, data, repeats=repeats)
+    compile_s, seconds, _ = timed(chunk, states, keys, data, repeats=repeats)
     return {"mode": "scanned", "runs": num_runs, "scan_unroll": unroll, "updates_per_call": updates,
             "compile_s": round(compile_s, 2),
             "updates_per_s_per_run": round(updates / seconds, 1),
@@ -110,36 +113,59 @@ def bench_offline_loop(num_runs: int, steps: int, dataset_size: int) -> dict:
             "updates_per_s_total": round(num_runs * steps / seconds, 1)}
 
 
-def bench_online(num_envs: int, num_runs: int, iterations: int, repeats: int) -> dict:
-    env = envs.make("pointmass")
-    from envs.pointmass import collect_dataset
+def online_trainer(env_name: str, num_envs: int, iterations: int) -> Trainer:
+    """A Trainer whose online chunk is `iterations` vectorised env steps (with `utd` updates per transition);
+    pointmass learns from its own collected data, other envs from random transitions of their shapes."""
+    env = envs.make(env_name)
+    if env_name == "pointmass":
+        from envs.pointmass import collect_dataset
 
-    dataset = relabel(to_transitions(collect_dataset(env, jax.random.PRNGKey(0), 20, 201)), env)
-    run_config = configs.run_config(env_name="pointmass", agent="fql", num_envs=num_envs,
+        dataset = relabel(to_transitions(collect_dataset(env, jax.random.PRNGKey(0), 20, 201)), env)
+    else:
+        dataset = synthetic_data(env.observation_size, env.action_size, 100_000)
+    run_config = configs.run_config(env_name=env_name, agent="fql", num_envs=num_envs,
                                     log_interval=num_envs * iterations, offline_steps=0,
                                     online_steps=num_envs * iterations, eval_interval=num_envs * iterations,
                                     save_interval=num_envs * iterations, buffer_capacity=1_000_000)
-    agent_config = fql_config("pointmass")
-    trainer = Trainer(run_config, get_agent("fql"), agent_config, env, dataset)
+    return Trainer(run_config, get_agent("fql"), fql_config(env_name), env, dataset)
+
+
+def bench_online(env_name: str, num_envs: int, num_runs: int, iterations: int, repeats: int) -> dict:
+    trainer = online_trainer(env_name, num_envs, iterations)
     states = trainer.init_states(list(range(num_runs)))
-    compile_s, seconds = timed(trainer.online_chunk, states, trainer.offline_buffer, repeats=repeats)
+    compile_s, seconds, _ = timed(trainer.online_chunk, states, trainer.offline_buffer, repeats=repeats)
     env_steps = num_envs * iterations
-    return {"env": "pointmass", "agent": f"fql {len(agent_config.hidden_dims)}x{agent_config.hidden_dims[0]}", "num_envs": num_envs, "runs": num_runs,
-            "utd": run_config.utd, "compile_s": round(compile_s, 2),
+    hidden = trainer.agent_config.hidden_dims
+    return {"env": env_name, "agent": f"fql {len(hidden)}x{hidden[0]}", "num_envs": num_envs, "runs": num_runs,
+            "utd": trainer.config.utd, "compile_s": round(compile_s, 2),
+            "seconds_per_env_step_per_run": seconds / env_steps,
             "env_steps_per_s_per_run": round(env_steps / seconds, 1),
             "env_steps_per_s_total": round(num_runs * env_steps / seconds, 1),
-            "updates_per_s_total": round(num_runs * env_steps * run_config.utd / seconds, 1)}
+            "updates_per_s_total": round(num_runs * env_steps * trainer.config.utd / seconds, 1)}
+
+
+def bench_eval(env_name: str, repeats: int) -> dict:
+    """One evaluation round as the run does it: `eval_episodes` full episodes in parallel, one jitted call."""
+    trainer = online_trainer(env_name, 1, 1)
+    states = trainer.init_states([0])
+    keys = jax.random.split(jax.random.PRNGKey(2), 1)
+    compile_s, seconds, _ = timed(trainer.evaluate, states.agent, keys, repeats=repeats)
+    return {"env": env_name, "eval_episodes": trainer.config.eval_episodes,
+            "episode_length": trainer.env.episode_length, "compile_s": round(compile_s, 2),
+            "seconds_per_eval": round(seconds, 3)}
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--quick", action="store_true", help="tiny sizes, to check the script on a CPU")
     parser.add_argument("--out", default=str(Path(__file__).parent / "results"))
-    parser.add_argument("--parts", default="offline,online", help="which groups to measure")
+    parser.add_argument("--parts", default="offline,online", help=f"which of {','.join(PARTS)} to measure "
+                        "(cube-double: its online phase at num_envs 1 and 256 and one evaluation round, the pieces "
+                        "of a full run's wall clock)")
     args = parser.parse_args()
     parts = args.parts.split(",")
-    if not parts or set(parts) - {"offline", "online"}:
-        parser.error(f"--parts {args.parts}: give offline, online or offline,online.")
+    if not parts or set(parts) - set(PARTS):
+        parser.error(f"--parts {args.parts}: give some of {','.join(PARTS)}.")
     quick = args.quick
     if quick:
         CUBE_DOUBLE["hidden_dims"] = (32, 32)
@@ -151,7 +177,8 @@ def main() -> None:
     out.mkdir(parents=True, exist_ok=True)
     suffix = ("-quick" if quick else "") + ("" if set(parts) == {"offline", "online"} else "-" + "-".join(parts))
     path = out / f"train-speed-{slug}{suffix}.json"
-    results = {"offline_fql_cube_double": [], "online_fql_pointmass": []}
+    results = {"offline_fql_cube_double": [], "online_fql_pointmass": [], "online_fql_cube_double": [],
+               "eval_cube_double": []}
     record = {"card": card, "backend": jax.default_backend(), "date": datetime.date.today().isoformat(),
               "command": " ".join(["python"] + sys.argv), "quick": quick,
               "versions": {"jax": jax.__version__, "python": platform.python_version()}, "results": results}
@@ -174,7 +201,11 @@ def main() -> None:
     if "online" in parts:
         for num_envs, iterations in ((256, 2 if quick else 20), (1, 20 if quick else 500)):
             for runs in (1, 8):
-                save(bench_online(num_envs, runs, iterations, repeats), "online_fql_pointmass")
+                save(bench_online("pointmass", num_envs, runs, iterations, repeats), "online_fql_pointmass")
+    if "cube-double" in parts:
+        for num_envs, iterations in ((256, 2 if quick else 4), (1, 2 if quick else 100)):
+            save(bench_online("cube-double", num_envs, 1, iterations, repeats), "online_fql_cube_double")
+        save(bench_eval("cube-double", repeats), "eval_cube_double")
     print(path)
 
 

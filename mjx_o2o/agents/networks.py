@@ -83,14 +83,16 @@ def tanh_gaussian_sample(mean: jax.Array, log_std: jax.Array, rng: jax.Array) ->
     return action, jnp.sum(gaussian_log_prob - log_det, axis=-1)
 
 
-def euler_flow(vector_field, obs: jax.Array, noise: jax.Array, num_steps: int) -> jax.Array:
-    """Integrate dx/dt = v(s, x, t) from x(0) = noise to t = 1 with `num_steps` Euler steps; clip to [-1, 1]."""
+def euler_flow(vector_field, obs: jax.Array, noise: jax.Array, num_steps: int, unroll: bool = False) -> jax.Array:
+    """Integrate dx/dt = v(s, x, t) from x(0) = noise to t = 1 with `num_steps` Euler steps; clip to [-1, 1].
+
+    `unroll` inlines the steps instead of a nested device loop (same arithmetic; a speed option)."""
 
     def step(x, i):
         t = jnp.full(x.shape[:-1] + (1,), i / num_steps)
         return x + vector_field(obs, x, t) / num_steps, None
 
-    actions, _ = jax.lax.scan(step, noise, jnp.arange(num_steps))
+    actions, _ = jax.lax.scan(step, noise, jnp.arange(num_steps), unroll=unroll)
     return jnp.clip(actions, -1.0, 1.0)
 
 
