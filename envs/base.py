@@ -108,8 +108,11 @@ class AutoResetWrapper(Wrapper):
             mask = jnp.reshape(done, done.shape + (1,) * (old.ndim - done.ndim))
             return jnp.where(mask, new, old)
 
-        data, obs, info = jax.tree.map(where_done, (fresh.data, fresh.obs, fresh.info),
-                                       (stepped.data, stepped.obs, stepped.info))
+        obs, info = jax.tree.map(where_done, (fresh.obs, fresh.info), (stepped.obs, stepped.info))
+        if isinstance(stepped.data, mjx.Data):  # MJX's own merge: a Warp state's contact pool has no batch axis
+            data = jax.vmap(lambda d, new, old: old.where(d, new))(done, fresh.data, stepped.data)
+        else:
+            data = jax.tree.map(where_done, fresh.data, stepped.data)
         info["truncation"] = stepped.info["truncation"]
         info["episode_done"] = stepped.info["episode_done"]
         info["episode_metrics"] = stepped.info["episode_metrics"]

@@ -48,3 +48,22 @@ def test_warp_cube_double_steps_like_c_mujoco():
             mujoco.mj_rnePostConstraint(model, d)
             contact = np.clip(np.linalg.norm(d.cfrc_ext[env.pad_body_id]) / 50.0, 0.0, 1.0)
             np.testing.assert_allclose(obs[b][18], contact, atol=1e-3)  # after arm qpos, qvel, pinch xyz, yaw, opening
+
+
+@pytest.mark.slow
+def test_warp_auto_reset_merges_with_mjx_where():
+    """The training wrapper's auto-reset merges Warp states with MJX's own `Data.where`: finished worlds restart
+    from a fresh reset, and the shared contact pool keeps its single axis."""
+    from envs.base import _split_keys, wrap_for_training
+    from envs.manipspace.cube_env import CubeEnv
+
+    batch = 2
+    env = wrap_for_training(CubeEnv(1, 1, impl="warp", warp_worlds=batch), episode_length=1)
+    state = jax.jit(env.reset)(jax.random.split(jax.random.PRNGKey(0), batch))
+    stepped = jax.jit(env.step)(state, jnp.tile(jnp.array([0.5, 0.0, -0.5, 0.0, 1.0]), (batch, 1)))
+    assert np.asarray(stepped.done).all()
+    assert stepped.data._impl.contact__dist.shape == (batch * 48,)
+    fresh = jax.jit(env.env.reset)(_split_keys(state.info["autoreset_rng"])[1])
+    np.testing.assert_array_equal(np.asarray(stepped.data.qpos), np.asarray(fresh.data.qpos))
+    np.testing.assert_array_equal(np.asarray(stepped.obs), np.asarray(fresh.obs))
+    assert np.abs(np.asarray(stepped.info["final_obs"]) - np.asarray(stepped.obs)).max() > 1e-3
