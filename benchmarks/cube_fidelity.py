@@ -4,11 +4,12 @@ Three measurements per scene (cube-single task 1, cube-double task 1):
 1. observation agreement on many reachable states (OGBench's oracle playing), plus reward/success equality;
 2. drift: from the same states, the same 50 oracle actions (recorded in the CPU env) applied open loop in both;
 3. OGBench's own `CubePlanOracle`, driven with our observations, doing pick-and-place sub-tasks in our env,
-   against the same oracle in the CPU env.
+   against the same oracle in the CPU env. Each env draws its own reset states, or with `--paired` our env is
+   reset to the CPU env's reset state of each episode, so both run the same starts, sub-tasks and oracle noise.
 `--write-reference PATH` instead stores CPU start states, actions and observations (npz) so that
 benchmarks/cube_speed.py can measure solver variants' drift on a machine without ogbench.
 
-    python benchmarks/cube_fidelity.py [--states 256] [--drift 32] [--episodes 50]
+    python benchmarks/cube_fidelity.py [--states 256] [--drift 32] [--episodes 50] [--paired]
 """
 
 from __future__ import annotations
@@ -65,8 +66,8 @@ def oracle_segments(cpu_env, num: int, seed: int) -> dict[str, np.ndarray]:
     return {k: np.stack(v) for k, v in out.items()}
 
 
-def oracle_success_rate(step_fn, reset_fn, num_cubes: int, episodes: int, seed: int, cpu_env) -> float:
-    """Fraction of pick-and-place sub-tasks (one per episode) the oracle completes: cube within 4 cm of target.
+def oracle_outcomes(step_fn, reset_fn, num_cubes: int, episodes: int, seed: int, cpu_env) -> list[bool]:
+    """Per episode, whether the oracle completes its pick-and-place sub-task: cube within 4 cm of target.
 
     `reset_fn(episode) -> obs`, `step_fn(action) -> obs`: either env. The oracle sees only what our
     observation holds (rebuilt into its info dict), so both envs drive it the same way.
@@ -90,8 +91,8 @@ def oracle_success_rate(step_fn, reset_fn, num_cubes: int, episodes: int, seed: 
             time_s += 0.05
             info.update(fidelity.info_from_observation(obs, num_cubes, time_s))
         cube = fidelity.info_from_observation(obs, num_cubes, time_s)[f"privileged/block_{block}_pos"]
-        successes.append(np.linalg.norm(cube - goal) <= 0.04)
-    return float(np.mean(successes))
+        successes.append(bool(np.linalg.norm(cube - goal) <= 0.04))
+    return successes
 
 
 PARTS = ("observation", "drift", "oracle")
@@ -136,9 +137,16 @@ def measure(num_cubes: int, args) -> dict:
               flush=True)
 
     if "oracle" in args.parts:
+        start_errors = []
+
         def mjx_reset(episode):
             nonlocal mjx_state
-            mjx_state = jitted.reset(jax.random.PRNGKey(episode))
+            if args.paired:
+                cpu_obs, *cpu_state = fidelity.cpu_reset_state(cpu, episode)
+                mjx_state = jitted.reset_to(jax.random.PRNGKey(episode), *cpu_state)
+                start_errors.append(np.abs(np.asarray(mjx_state.obs, np.float64) - cpu_obs))
+            else:
+                mjx_state = jitted.reset(jax.random.PRNGKey(episode))
             return np.asarray(mjx_state.obs, np.float64)
 
         def mjx_step(action):
@@ -149,11 +157,20 @@ def measure(num_cubes: int, args) -> dict:
         mjx_state = None
         cpu_reset = lambda episode: cpu.reset(seed=episode)[0]
         cpu_step = lambda action: cpu.unwrapped.step(action)[0]
-        result["oracle_subtask_success"] = {
-            "episodes": args.episodes,
-            "mjx": oracle_success_rate(mjx_step, mjx_reset, num_cubes, args.episodes, 3, cpu),
-            "cpu": oracle_success_rate(cpu_step, cpu_reset, num_cubes, args.episodes, 3, cpu)}
-        print(num_cubes, result["oracle_subtask_success"], flush=True)
+        ours = oracle_outcomes(mjx_step, mjx_reset, num_cubes, args.episodes, 3, cpu)
+        theirs = oracle_outcomes(cpu_step, cpu_reset, num_cubes, args.episodes, 3, cpu)
+        oracle = {"episodes": args.episodes, "mode": "paired" if args.paired else "independent",
+                  "mjx": float(np.mean(ours)), "cpu": float(np.mean(theirs)), "mjx_per_episode": ours,
+                  "cpu_per_episode": theirs}
+        if args.paired:
+            pairs = list(zip(ours, theirs))
+            oracle["paired_counts"] = {"both": pairs.count((True, True)), "only_mjx": pairs.count((True, False)),
+                                       "only_cpu": pairs.count((False, True)), "neither": pairs.count((False, False))}
+            errors = np.stack(start_errors)
+            oracle["start_obs_max_abs_error_without_contact_dim"] = float(np.delete(errors, 18, axis=1).max())
+            oracle["start_obs_contact_dim_max_abs_error"] = float(errors[:, 18].max())
+        result["oracle_subtask_success"] = oracle
+        print(num_cubes, oracle, flush=True)
     return result
 
 
@@ -180,6 +197,8 @@ def main():
     parser.add_argument("--write-reference", type=Path, help="store CPU oracle segments (npz) and exit")
     parser.add_argument("--out", type=Path, default=Path(__file__).parent / "results" / "cube-fidelity.json")
     parser.add_argument("--parts", default=",".join(PARTS), help=f"which of {','.join(PARTS)} to measure")
+    parser.add_argument("--paired", action="store_true",
+                        help="oracle part: reset our env to the CPU env's reset state of each episode")
     args = parser.parse_args()
     args.parts = args.parts.split(",")
     if not args.parts or set(args.parts) - set(PARTS):

@@ -82,6 +82,13 @@ def test_observation_matches_cpu_env(single, play):
         assert success[i] == single["cpu"].unwrapped._success
 
 
+def test_reset_to_cpu_reset_state_gives_cpu_observation(single):
+    # benchmarks/cube_fidelity.py --paired starts both envs so; 12 states with ctrl reuse the compile above.
+    cpu_obs, *states = zip(*(fidelity.cpu_reset_state(single["cpu"], seed) for seed in range(12)))
+    state = single["reset_to"](jax.random.split(jax.random.PRNGKey(0), 12), *_batch(*map(np.stack, states)))
+    np.testing.assert_allclose(np.asarray(state.obs), np.stack(cpu_obs), atol=1e-4)
+
+
 def test_reward_and_success_semantics(single, double):
     env1, env2 = single["env"], double["env"]
     base1, base2 = env1.mj_model.qpos0.copy(), env2.mj_model.qpos0.copy()

@@ -36,6 +36,13 @@ def cpu_set_state(cpu_env, qpos: np.ndarray, qvel: np.ndarray, ctrl: np.ndarray 
     return env.compute_observation()
 
 
+def cpu_reset_state(cpu_env, seed: int) -> tuple[np.ndarray, ...]:
+    """`cpu_env.reset(seed=seed)`: its observation and the (qpos, qvel, ctrl) it leaves, for our env's `reset_to`."""
+    obs, _ = cpu_env.reset(seed=seed)
+    data = cpu_env.unwrapped._data
+    return obs, data.qpos.copy(), data.qvel.copy(), data.ctrl.copy()
+
+
 def cpu_rollout(cpu_env, actions: np.ndarray) -> dict[str, np.ndarray]:
     """Step the CPU env through `actions`; per step: obs, reward, terminated, success, qpos."""
     out = {"obs": [], "reward": [], "terminated": [], "success": [], "qpos": []}
