@@ -61,6 +61,8 @@ def main() -> None:
         left.plot(batches, list(updates.values()), marker="o", label="updates/s")
         left.plot(batches, [b * r for b, r in updates.items()], marker="s", label="samples/s (batch × updates/s)")
         left.set(xscale="log", yscale="log", xlabel="batch size", title="offline FQL, cube-double shapes, 1 run")
+        left.set_xticks(batches, [str(b) for b in batches], minor=False)
+        left.xaxis.set_minor_locator(matplotlib.ticker.NullLocator())
         left.legend()
     for impl, curve in envs.items():
         right.plot(list(curve), list(curve.values()), marker="o", label=f"MJX {impl}")
