@@ -1,8 +1,8 @@
 """Throughput of cube play-data generation (transitions/s); writes results/cube-data-speed-<card>.json.
 
 `--backend mjx` (default): the JAX oracle collector (`envs.manipspace.oracle`), one jitted call of `--steps`
-steps for each scene and batch size, compiled ahead of time: compile time, transitions/s of the call, peak
-device memory. `--backend ogbench-cpu`: OGBench's own oracle in its CPU env, 1 worker and `--workers` workers,
+steps for each scene, physics backend (`--physics jax,warp`) and batch size, compiled ahead of time: compile
+time, transitions/s of the call, peak device memory. `--backend ogbench-cpu`: OGBench's own oracle in its CPU env, 1 worker and `--workers` workers,
 through `mjx_o2o.data.generate.collect_ogbench_cpu` (process start and env build included).
 
     python benchmarks/cube_data_speed.py                       # on the GPU
@@ -35,8 +35,8 @@ from envs.manipspace import oracle  # noqa: E402
 RESULTS = Path(__file__).resolve().parent / "results"
 
 
-def mjx_throughput(scene: str, batch: int, steps: int) -> dict:
-    env = envs.make(scene)
+def mjx_throughput(scene: str, batch: int, steps: int, physics: str) -> dict:
+    env = envs.make(scene, **envs.physics_options(scene, physics, batch))
     collect = oracle.batch_collector(env, steps)
     keys = jax.random.split(jax.random.PRNGKey(0), batch)
     started = time.time()
@@ -46,7 +46,7 @@ def mjx_throughput(scene: str, batch: int, steps: int) -> dict:
     jax.block_until_ready(compiled(keys))
     elapsed = time.time() - started
     stats = jax.devices()[0].memory_stats() or {}
-    return {"backend": "mjx", "scene": scene, "batch": batch, "steps": steps,
+    return {"backend": "mjx", "physics": physics, "scene": scene, "batch": batch, "steps": steps,
             "transitions_per_s": batch * steps / elapsed, "call_s": elapsed,
             "compile_s": compile_s, "peak_memory_gb": stats.get("peak_bytes_in_use", 0) / 2**30}
 
@@ -67,6 +67,7 @@ def main() -> None:
     parser.add_argument("--backend", choices=("mjx", "ogbench-cpu"), default="mjx")
     parser.add_argument("--scenes", default="cube-single,cube-double")
     parser.add_argument("--batches", default="1024,4096", help="mjx: episodes per jitted call")
+    parser.add_argument("--physics", default="jax", help="mjx: MJX backends to measure, comma-separated (jax, warp)")
     parser.add_argument("--steps", type=int, default=None, help="steps per episode (mjx 50, ogbench-cpu 1001)")
     parser.add_argument("--workers", type=int, default=os.cpu_count(), help="ogbench-cpu: the multi-worker run")
     parser.add_argument("--episodes", type=int, default=4, help="ogbench-cpu: episodes per worker")
@@ -88,7 +89,8 @@ def main() -> None:
               "platform": platform.platform(), "results": []}
     for scene in args.scenes.split(","):
         if args.backend == "mjx":
-            runs = [lambda b=int(b): mjx_throughput(scene, b, steps) for b in args.batches.split(",")]
+            runs = [lambda b=int(b), p=p: mjx_throughput(scene, b, steps, p)
+                    for p in args.physics.split(",") for b in args.batches.split(",")]
         else:
             runs = [lambda w=w: cpu_throughput(scene, w, args.episodes * w, steps) for w in sorted({1, args.workers})]
         for run in runs:

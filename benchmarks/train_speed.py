@@ -25,11 +25,11 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import configs  # noqa: E402
-import envs  # noqa: E402
 from mjx_o2o.agents import get_agent  # noqa: E402
 from mjx_o2o.data import buffer as replay  # noqa: E402
 from mjx_o2o.data.datasets import relabel, to_transitions  # noqa: E402
 from mjx_o2o.train.config import RunConfig  # noqa: E402
+from mjx_o2o.train.run import make_env  # noqa: E402
 from mjx_o2o.train.trainer import Trainer, offline_updates  # noqa: E402
 
 PARTS = ("offline", "online", "cube-double")
@@ -113,30 +113,33 @@ def bench_offline_loop(num_runs: int, steps: int, dataset_size: int) -> dict:
             "updates_per_s_total": round(num_runs * steps / seconds, 1)}
 
 
-def online_trainer(env_name: str, num_envs: int, iterations: int) -> Trainer:
-    """A Trainer whose online chunk is `iterations` vectorised env steps (with `utd` updates per transition);
-    pointmass learns from its own collected data, other envs from random transitions of their shapes."""
-    env = envs.make(env_name)
+def online_trainer(env_name: str, num_envs: int, iterations: int, physics: str = "jax") -> Trainer:
+    """A Trainer whose online chunk is `iterations` vectorised env steps (with `utd` updates per transition) on
+    MJX's `physics` backend; pointmass learns from its own collected data, other envs from random transitions of
+    their shapes."""
+    run_config = configs.run_config(env_name=env_name, agent="fql", num_envs=num_envs,
+                                    log_interval=num_envs * iterations, offline_steps=0,
+                                    online_steps=num_envs * iterations, eval_interval=num_envs * iterations,
+                                    save_interval=num_envs * iterations, buffer_capacity=1_000_000, physics=physics)
+    env = make_env(run_config, num_runs=1)
     if env_name == "pointmass":
         from envs.pointmass import collect_dataset
 
         dataset = relabel(to_transitions(collect_dataset(env, jax.random.PRNGKey(0), 20, 201)), env)
     else:
         dataset = synthetic_data(env.observation_size, env.action_size, 100_000)
-    run_config = configs.run_config(env_name=env_name, agent="fql", num_envs=num_envs,
-                                    log_interval=num_envs * iterations, offline_steps=0,
-                                    online_steps=num_envs * iterations, eval_interval=num_envs * iterations,
-                                    save_interval=num_envs * iterations, buffer_capacity=1_000_000)
     return Trainer(run_config, get_agent("fql"), fql_config(env_name), env, dataset)
 
 
-def bench_online(env_name: str, num_envs: int, num_runs: int, iterations: int, repeats: int) -> dict:
-    trainer = online_trainer(env_name, num_envs, iterations)
+def bench_online(env_name: str, num_envs: int, num_runs: int, iterations: int, repeats: int,
+                 physics: str = "jax") -> dict:
+    trainer = online_trainer(env_name, num_envs, iterations, physics)
     states = trainer.init_states(list(range(num_runs)))
     compile_s, seconds, _ = timed(trainer.online_chunk, states, trainer.offline_buffer, repeats=repeats)
     env_steps = num_envs * iterations
     hidden = trainer.agent_config.hidden_dims
-    return {"env": env_name, "agent": f"fql {len(hidden)}x{hidden[0]}", "num_envs": num_envs, "runs": num_runs,
+    return {"env": env_name, "physics": physics, "agent": f"fql {len(hidden)}x{hidden[0]}", "num_envs": num_envs,
+            "runs": num_runs,
             "utd": trainer.config.utd, "compile_s": round(compile_s, 2),
             "seconds_per_env_step_per_run": seconds / env_steps,
             "env_steps_per_s_per_run": round(env_steps / seconds, 1),
@@ -144,13 +147,13 @@ def bench_online(env_name: str, num_envs: int, num_runs: int, iterations: int, r
             "updates_per_s_total": round(num_runs * env_steps * trainer.config.utd / seconds, 1)}
 
 
-def bench_eval(env_name: str, repeats: int) -> dict:
+def bench_eval(env_name: str, repeats: int, physics: str = "jax") -> dict:
     """One evaluation round as the run does it: `eval_episodes` full episodes in parallel, one jitted call."""
-    trainer = online_trainer(env_name, 1, 1)
+    trainer = online_trainer(env_name, 1, 1, physics)
     states = trainer.init_states([0])
     keys = jax.random.split(jax.random.PRNGKey(2), 1)
     compile_s, seconds, _ = timed(trainer.evaluate, states.agent, keys, repeats=repeats)
-    return {"env": env_name, "eval_episodes": trainer.config.eval_episodes,
+    return {"env": env_name, "physics": physics, "eval_episodes": trainer.config.eval_episodes,
             "episode_length": trainer.env.episode_length, "compile_s": round(compile_s, 2),
             "seconds_per_eval": round(seconds, 3)}
 
@@ -162,6 +165,8 @@ def main() -> None:
     parser.add_argument("--parts", default="offline,online", help=f"which of {','.join(PARTS)} to measure "
                         "(cube-double: its online phase at num_envs 1 and 256 and one evaluation round, the pieces "
                         "of a full run's wall clock)")
+    parser.add_argument("--physics", default="jax", help="MJX backend of the cube-double part: jax or warp")
+    parser.add_argument("--num-envs", default="256,1", help="the cube-double part's online num_envs values")
     args = parser.parse_args()
     parts = args.parts.split(",")
     if not parts or set(parts) - set(PARTS):
@@ -175,7 +180,8 @@ def main() -> None:
     slug = "".join(c if c.isalnum() else "-" for c in card.lower()).strip("-")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    suffix = ("-quick" if quick else "") + ("" if set(parts) == {"offline", "online"} else "-" + "-".join(parts))
+    suffix = (("-quick" if quick else "") + ("" if set(parts) == {"offline", "online"} else "-" + "-".join(parts))
+              + ("" if args.physics == "jax" else f"-{args.physics}"))
     path = out / f"train-speed-{slug}{suffix}.json"
     results = {"offline_fql_cube_double": [], "online_fql_pointmass": [], "online_fql_cube_double": [],
                "eval_cube_double": []}
@@ -203,9 +209,10 @@ def main() -> None:
             for runs in (1, 8):
                 save(bench_online("pointmass", num_envs, runs, iterations, repeats), "online_fql_pointmass")
     if "cube-double" in parts:
-        for num_envs, iterations in ((256, 2 if quick else 4), (1, 2 if quick else 100)):
-            save(bench_online("cube-double", num_envs, 1, iterations, repeats), "online_fql_cube_double")
-        save(bench_eval("cube-double", repeats), "eval_cube_double")
+        for num_envs in (int(n) for n in args.num_envs.split(",")):
+            iterations = 2 if quick else max(4, min(100, 1024 // num_envs))
+            save(bench_online("cube-double", num_envs, 1, iterations, repeats, args.physics), "online_fql_cube_double")
+        save(bench_eval("cube-double", repeats, args.physics), "eval_cube_double")
     print(path)
 
 

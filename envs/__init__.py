@@ -6,10 +6,10 @@ implicit integrator's skipping of force-saturated actuators (envs/manipspace/mjx
 
 from envs.locomotion.mjx_fixes import install_plane_capsule_fix
 from envs.manipspace.mjx_fixes import install_elliptic_linesearch_fix, install_saturated_actuator_derivative_fix
-from envs.registry import canonical_name, make, valid_names
+from envs.registry import canonical_name, make, physics_options, valid_names
 
 install_plane_capsule_fix()
 install_elliptic_linesearch_fix()
 install_saturated_actuator_derivative_fix()
 
-__all__ = ["make", "canonical_name", "valid_names"]
+__all__ = ["make", "canonical_name", "physics_options", "valid_names"]

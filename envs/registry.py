@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import importlib
+import importlib.util
 import re
 
 from envs.base import Env
@@ -82,6 +83,28 @@ def canonical_name(name: str) -> str:
 def _load(path: str):
     module_name, attr = path.split(":")
     return getattr(importlib.import_module(module_name), attr)
+
+
+PHYSICS = ("jax", "warp")
+WARP_FAMILIES = ("cube-single", "cube-double")
+
+
+def physics_options(name: str, physics: str, max_batch: int) -> dict:
+    """Factory kwargs that select MJX's backend for env `name`: none for 'jax'; for 'warp' (MuJoCo Warp, ~25x
+    the env-steps/s on a GPU, benchmarks/cube.md), the world count that sizes Warp's shared contact pool, which
+    must cover the largest batch the env is vmapped over (`max_batch`)."""
+    if physics not in PHYSICS:
+        raise ValueError(f"Unknown physics {physics!r}; choose one of {', '.join(PHYSICS)}.")
+    if physics == "jax":
+        return {}
+    spec, _ = parse(name)
+    if spec.family not in WARP_FAMILIES:
+        raise ValueError(f"--physics warp is available for {', '.join(WARP_FAMILIES)}, not {spec.family}; "
+                         "use --physics jax.")
+    if importlib.util.find_spec("warp") is None:
+        raise ImportError('--physics warp needs warp-lang: pip install "mujoco-mjx[warp]" (a CUDA GPU runs it; '
+                          "a CPU runs it slowly).")
+    return {"impl": "warp", "warp_worlds": max_batch}
 
 
 def make(name: str, **kwargs) -> Env:

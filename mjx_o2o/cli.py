@@ -62,6 +62,8 @@ def train(
     num_envs: Optional[int] = typer.Option(None, "--num-envs", "--num_envs"),
     utd: Optional[int] = typer.Option(None, "--utd", help="updates per online env transition"),
     scan_unroll: Optional[int] = typer.Option(None, "--scan-unroll", help="unroll of the scanned update loops (speed)"),
+    physics: Optional[str] = typer.Option(None, "--physics", help="MJX backend: jax, or warp (MuJoCo Warp, cube envs, "
+                                          'needs `pip install "mujoco-mjx[warp]"`; ~25x the env-steps/s on a GPU)'),
     buffer_capacity: Optional[int] = typer.Option(None, "--replay-buffer-capacity", "--replay_buffer_capacity"),
     offline_data: Optional[int] = typer.Option(None, "--offline-data", "--offline_data"),
     offline_ratio: Optional[float] = typer.Option(None, "--offline-ratio", "--offline_ratio"),
@@ -103,7 +105,7 @@ def train(
         preset=preset, env_name=env, agent=agent, seeds=_parse_seeds(seed, seeds), run_group=run_group,
         run_name=run_name, offline_steps=offline_steps, online_steps=online_steps, log_interval=log_interval,
         eval_interval=eval_interval, eval_episodes=eval_episodes, eval_deterministic=eval_deterministic,
-        save_interval=save_interval, num_envs=num_envs, utd=utd, scan_unroll=scan_unroll,
+        save_interval=save_interval, num_envs=num_envs, utd=utd, scan_unroll=scan_unroll, physics=physics,
         buffer_capacity=buffer_capacity, offline_data=offline_data, offline_ratio=offline_ratio,
         wsrl_steps=wsrl_steps, dataset_path=dataset_path, exp_dir=exp_dir, checkpoint_dir=checkpoint_dir,
         resume=resume, progress=progress)
@@ -149,6 +151,8 @@ def data_generate(
                                 "in its CPU env, the reference), or auto: mjx on an accelerator, else ogbench-cpu "
                                 "where the env has it"),
     workers: Optional[int] = typer.Option(None, "--workers", help="ogbench-cpu processes (default: CPU cores)"),
+    physics: str = typer.Option("jax", "--physics", help="mjx backend's physics: jax, or warp (MuJoCo Warp, cube "
+                                'envs, needs `pip install "mujoco-mjx[warp]"`)'),
 ):
     """Write <dataset>.npz, <dataset>-val.npz and a manifest in OGBench's format."""
     from mjx_o2o.data.datasets import data_dir
@@ -156,7 +160,7 @@ def data_generate(
 
     paths = generate_dataset(env, out or data_dir(), seed=seed, num_episodes=num_episodes,
                              steps_per_episode=steps_per_episode, overwrite=overwrite, backend=backend,
-                             workers=workers)
+                             workers=workers, physics=physics)
     for path in paths:
         typer.echo(str(path))
 

@@ -145,11 +145,11 @@ def ogbench_env_name(env_name: str) -> str:
 # --- loading one run's policy --------------------------------------------------------------------------------------
 def build_trainer(ref: RunRef, eval_episodes: int | None = None, eval_deterministic: bool | None = None):
     """The run's trainer, rebuilt from its flags; its evaluation uses the given episode count and action mode."""
-    import envs
     from mjx_o2o.agents import get_agent
     from mjx_o2o.agents.common import config_from_dict
     from mjx_o2o.data.datasets import load_for_env
     from mjx_o2o.train.config import RunConfig
+    from mjx_o2o.train.run import make_env
     from mjx_o2o.train.trainer import Trainer
 
     config = RunConfig(**{**ref.flags["run"], "seeds": tuple(ref.flags["run"]["seeds"])})
@@ -158,7 +158,7 @@ def build_trainer(ref: RunRef, eval_episodes: int | None = None, eval_determinis
                                                      else eval_deterministic))
     agent = get_agent(config.agent)
     agent_config = config_from_dict(agent.Config, ref.flags["agent"])
-    env = envs.make(config.env_name)
+    env = make_env(config, len(ref.flags["runs"]))
     dataset_path = ref.flags.get("dataset_path")
     dataset, _ = load_for_env(config.env_name, env, dataset_path if dataset_path and Path(dataset_path).exists()
                               else config.dataset_path, generate_if_missing=False)

@@ -67,3 +67,34 @@ def test_warp_auto_reset_merges_with_mjx_where():
     np.testing.assert_array_equal(np.asarray(stepped.data.qpos), np.asarray(fresh.data.qpos))
     np.testing.assert_array_equal(np.asarray(stepped.obs), np.asarray(fresh.obs))
     assert np.abs(np.asarray(stepped.info["final_obs"]) - np.asarray(stepped.obs)).max() > 1e-3
+
+
+@pytest.mark.slow
+def test_warp_physics_trains_online_and_evaluates():
+    """`--physics warp` at the trainer level: the online chunk (env steps, buffer inserts, updates) and an
+    evaluation round run on Warp, with the world count `make_env` sizes for them."""
+    import configs
+    from mjx_o2o.agents import get_agent
+    from mjx_o2o.train.run import make_env
+    from mjx_o2o.train.trainer import Trainer
+
+    config = configs.run_config(preset="test", env_name="cube-single", agent="fql", num_envs=2, eval_episodes=2,
+                                physics="warp", log_interval=4, offline_steps=0, online_steps=4, eval_interval=4,
+                                save_interval=4)
+    env = make_env(config, num_runs=1)
+    assert env.impl == "warp" and env.warp_sizes["naconmax"] == 2 * 48
+    rng = np.random.default_rng(0)
+    size = 64
+    dataset = {"observations": rng.normal(size=(size, env.observation_size)).astype(np.float32),
+               "actions": rng.uniform(-1, 1, (size, env.action_size)).astype(np.float32),
+               "rewards": -np.ones(size, np.float32), "masks": np.ones(size, np.float32),
+               "terminals": np.zeros(size, np.float32),
+               "next_observations": rng.normal(size=(size, env.observation_size)).astype(np.float32)}
+    trainer = Trainer(config, get_agent("fql"), configs.agent_config("fql", "cube-single", "test"), env, dataset)
+    states = trainer.init_states([0])
+    states, metrics = trainer.online_chunk(states, trainer.offline_buffer)
+    assert int(states.online_step[0]) == 4 and int(states.buffer.size[0]) == 4
+    assert np.isfinite(np.asarray(metrics["critic/loss"])).all()
+    result = trainer.evaluate(states.agent, jax.random.split(jax.random.PRNGKey(1), 1))
+    assert float(result["eval/episode_length"][0]) == env.episode_length
+    assert 0.0 <= float(result["eval/success_rate"][0]) <= 1.0

@@ -1,5 +1,7 @@
 """Registry names, the point-mass env's OGBench semantics, and the training wrappers."""
 
+import importlib.util
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -7,7 +9,7 @@ import pytest
 
 from envs.base import wrap_for_eval, wrap_for_training
 from envs.pointmass import TASKS
-from envs.registry import canonical_name, parse
+from envs.registry import canonical_name, parse, physics_options
 
 
 @pytest.mark.parametrize("name, family, task", [
@@ -34,6 +36,22 @@ def test_unknown_names_list_valid_ones(name):
 def test_task_out_of_range_names_the_range():
     with pytest.raises(ValueError, match="tasks 1-5"):
         parse("cube-single-task9")
+
+
+def test_physics_options_pick_the_backend_or_name_the_fix(monkeypatch):
+    assert physics_options("cube-double", "jax", 512) == {}
+    with pytest.raises(ValueError, match="Unknown physics 'mujoco'"):
+        physics_options("cube-double", "mujoco", 512)
+    with pytest.raises(ValueError, match="--physics warp is available for cube-single, cube-double, not pointmass"):
+        physics_options("pointmass", "warp", 8)
+    real_find_spec = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec",
+                        lambda name, *a: None if name == "warp" else real_find_spec(name, *a))
+    with pytest.raises(ImportError, match="mujoco-mjx\\[warp\\]"):
+        physics_options("cube-single", "warp", 8)
+    monkeypatch.setattr(importlib.util, "find_spec",
+                        lambda name, *a: object() if name == "warp" else real_find_spec(name, *a))
+    assert physics_options("cube-single-play-singletask-task2-v0", "warp", 8) == {"impl": "warp", "warp_worlds": 8}
 
 
 def test_pre_success_timing_and_termination(pointmass):

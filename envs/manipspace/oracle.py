@@ -252,7 +252,7 @@ def batch_collector(env: CubeEnv, steps_per_episode: int):
     one, so a dataset's train and validation splits (and repeated calls) compile once."""
     opt = env.mj_model.opt
     key = (env.num_cubes, env.task_id, int(opt.iterations), int(opt.ls_iterations), int(opt.integrator),
-           int(steps_per_episode))
+           int(steps_per_episode), env.impl, tuple(sorted(getattr(env, "warp_sizes", {}).items())))
     if key not in _COLLECTORS:
         _COLLECTORS[key] = jax.jit(jax.vmap(lambda rng: play_episode(env, rng, steps_per_episode)))
     return _COLLECTORS[key]

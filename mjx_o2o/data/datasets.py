@@ -105,8 +105,9 @@ def find_dataset(dataset_name: str) -> Path | None:
 
 
 def load_for_env(env_name: str, env, dataset_path: str | Path | None = None, seed: int = 0,
-                 generate_if_missing: bool = True) -> tuple[dict[str, np.ndarray], Path]:
-    """The relabelled training transitions for `env_name`: from `dataset_path`, the caches, or generated."""
+                 generate_if_missing: bool = True, physics: str = "jax") -> tuple[dict[str, np.ndarray], Path]:
+    """The relabelled training transitions for `env_name`: from `dataset_path`, the caches, or generated (with
+    MJX's `physics` backend)."""
     from envs.registry import parse
     from mjx_o2o.data.generate import generate_dataset
 
@@ -117,7 +118,8 @@ def load_for_env(env_name: str, env, dataset_path: str | Path | None = None, see
             if not generate_if_missing:
                 raise DatasetError(f"No {spec.dataset_name}.npz in {data_dir()} or {OGBENCH_DATA_DIR}; run "
                                    f"`mjx-o2o data generate --env {spec.dataset_name}`.")
-            dataset_path = generate_dataset(env_name, data_dir(), seed=seed)[0]
+            backend = "auto" if physics == "jax" else "mjx"  # the run's backend generates too
+            dataset_path = generate_dataset(env_name, data_dir(), seed=seed, backend=backend, physics=physics)[0]
     dataset = relabel(to_transitions(read_npz(dataset_path)), env)
     check_matches_env(dataset, env, dataset_path)
     return dataset, Path(dataset_path)

@@ -93,16 +93,19 @@ def collect_ogbench_cpu(num_cubes: int, num_episodes: int, steps_per_episode: in
 
 def generate_dataset(env_name: str, out_dir: str | Path, seed: int = 0, num_episodes: int | None = None,
                      steps_per_episode: int | None = None, episodes_per_batch: int = 256,
-                     overwrite: bool = False, backend: str = "auto", workers: int | None = None) -> tuple[Path, Path]:
+                     overwrite: bool = False, backend: str = "auto", workers: int | None = None,
+                     physics: str = "jax") -> tuple[Path, Path]:
     """Write the train and validation files for the dataset `env_name` uses; returns their paths.
 
-    `workers` (ogbench-cpu only) defaults to the number of CPU cores."""
-    from envs.registry import collector, make, parse
+    `workers` (ogbench-cpu only) defaults to the number of CPU cores; `physics` (mjx only) is MJX's backend."""
+    from envs.registry import collector, make, parse, physics_options
 
     spec, _ = parse(env_name)
     backend = resolve_backend(backend, spec.family)
     if workers is not None and backend != "ogbench-cpu":
         raise ValueError(f"--workers applies to --backend ogbench-cpu, not {backend}; drop --workers.")
+    if physics != "jax" and backend != "mjx":
+        raise ValueError(f"--physics applies to --backend mjx, not {backend}; drop --physics or use --backend mjx.")
     workers = workers or os.cpu_count() or 1
     if workers < 1 or episodes_per_batch < 1:
         raise ValueError(f"--workers and the episode batch size must be >= 1, got {workers} and {episodes_per_batch}.")
@@ -121,15 +124,17 @@ def generate_dataset(env_name: str, out_dir: str | Path, seed: int = 0, num_epis
     settings = {"generator": f"mjx_o2o.data.generate:{generator}", "version": __version__,
                 "dataset": spec.dataset_name, "env": spec.env_name(1), "seed": seed,
                 "num_episodes": num_episodes, "steps_per_episode": steps_per_episode,
-                "val_episodes": max(1, num_episodes // 10), "backend": backend}
+                "val_episodes": max(1, num_episodes // 10), "backend": backend,
+                **({"physics": physics} if backend == "mjx" else {})}
     settings["config_hash"] = hashlib.sha256(json.dumps(settings, sort_keys=True).encode()).hexdigest()[:16]
     if backend == "mjx":
-        env, collect_fn = make(spec.env_name(1)), collector(spec.env_name(1))
+        batch_size = min(episodes_per_batch, num_episodes)
+        env = make(spec.env_name(1), **physics_options(spec.env_name(1), physics, batch_size))
+        collect_fn = collector(spec.env_name(1))
         if spec.collector_needs_experts:
             from mjx_o2o.experts import load_experts
 
             collect_fn = partial(collect_fn, experts=load_experts())
-        batch_size = min(episodes_per_batch, num_episodes)
         collect = lambda episodes, split_seed, desc: collect_mjx(env, collect_fn, episodes, steps_per_episode,
                                                                 split_seed, batch_size, desc)
     else:

@@ -22,6 +22,7 @@ class RunConfig:
     num_envs: int = 1
     utd: int = 1  # gradient updates per env transition in the online phase
     scan_unroll: int = 4  # unroll of the scanned update loops: 1.3x the updates/s of 1 on an H100 (speed.md)
+    physics: str = "jax"  # MJX's backend: "jax", or "warp" (MuJoCo Warp; cube envs; ~25x the env-steps/s on a GPU)
     buffer_capacity: int = 1_000_000
     offline_data: int = 0  # offline transitions copied into the online buffer (-1: all)
     offline_ratio: float = 0.0  # fraction of each online batch drawn from the offline data (RLPD-style)
@@ -48,6 +49,7 @@ class RunConfig:
             (len(self.seeds) == len(set(self.seeds)) and self.seeds, "--seeds must be distinct and non-empty"),
             (self.eval_episodes > 0, "--eval-episodes must be positive"),
             (self.scan_unroll >= 1, "--scan-unroll must be at least 1"),
+            (self.physics in ("jax", "warp"), f"--physics must be jax or warp, not {self.physics!r}"),
         ]
         problems = [message for ok, message in checks if not ok]
         if problems:

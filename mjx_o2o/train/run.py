@@ -27,6 +27,13 @@ from mjx_o2o.train.trainer import RunState, Trainer
 RESUME_IGNORED = ("resume", "progress")
 
 
+def make_env(config: RunConfig, num_runs: int):
+    """The run's env on its physics backend; Warp's worlds cover every batch the program steps at once (all runs'
+    training envs, or all runs' evaluation episodes)."""
+    worlds = num_runs * max(config.num_envs, config.eval_episodes)
+    return envs.make(config.env_name, **envs.physics_options(config.env_name, config.physics, worlds))
+
+
 @dataclasses.dataclass
 class RunOutputs:
     run_dirs: list[Path]
@@ -46,8 +53,9 @@ class Run:
         self.config = dataclasses.replace(config, env_name=self.env_name)
         self.agent_config = configs.agent_config(config.agent, self.env_name, config.preset, agent_overrides)
         self._plan_runs(sweep or {})
-        self.env = envs.make(self.env_name)
-        dataset, self.dataset_path = load_for_env(self.env_name, self.env, self.config.dataset_path)
+        self.env = make_env(self.config, len(self.run_seeds))
+        dataset, self.dataset_path = load_for_env(self.env_name, self.env, self.config.dataset_path,
+                                                  physics=self.config.physics)
         self.trainer = Trainer(self.config, get_agent(config.agent), self.agent_config, self.env, dataset)
         self._choose_dirs()
 
