@@ -127,6 +127,11 @@ def test_resume_is_bit_for_bit(tmp_path):
     with pytest.raises(CheckpointError, match=r"other values of \['agent.alpha'\]"):
         Run(_config(tmp_path / "b", resume=True, **settings), agent_overrides={"alpha": 1.0}).run()
     latest = max(p for p in resumed.checkpoint_dir.iterdir() if p.name.isdigit())
+    meta_file = latest / "meta" / "metadata"
+    meta = json.loads(meta_file.read_text())
+    del meta["flags"]["run"]["physics"]  # a checkpoint from before the setting existed
+    meta_file.write_text(json.dumps(meta))
+    Run(_config(tmp_path / "b", resume=True, **settings)).run()
     for item in (latest / "state").iterdir():
         if item.is_dir():
             shutil.rmtree(item)

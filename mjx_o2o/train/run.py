@@ -99,7 +99,9 @@ class Run:
                 "jax": jax.__version__, "device": str(jax.devices()[0].device_kind), "host": platform.node()}
 
     def _check_resumable(self, meta: dict) -> None:
-        saved = {**meta["flags"]["run"], **{f"agent.{k}": v for k, v in meta["flags"]["agent"].items()}}
+        # A run setting newer than the checkpoint (absent from its flags) ran as that setting's default does.
+        saved = {**dataclasses.asdict(RunConfig()), **meta["flags"]["run"],
+                 **{f"agent.{k}": v for k, v in meta["flags"]["agent"].items()}}
         now = {**dataclasses.asdict(self.config), **{f"agent.{k}": v for k, v in
                                                     dataclasses.asdict(self.agent_config).items()}}
         differ = sorted(k for k in now if k not in RESUME_IGNORED and

@@ -100,6 +100,10 @@ class Trainer:
             print(f"[mjx_o2o] {num_runs} runs do not split over {len(devices)} devices; running on one device. "
                   "Use a multiple of the device count to shard.", flush=True)
             return states
+        if self.config.physics == "warp":
+            print("[mjx_o2o] --physics warp runs on one device: all runs' Warp worlds share one contact pool, "
+                  "which has no run axis to shard.", flush=True)
+            return states
         mesh = Mesh(np.asarray(devices), ("runs",))
         self.num_shards = len(devices)
         self.offline_buffer = jax.device_put(self.offline_buffer, NamedSharding(mesh, PartitionSpec()))
