@@ -6,6 +6,7 @@ Three measurements per scene (cube-single task 1, cube-double task 1):
 3. OGBench's own `CubePlanOracle`, driven with our observations, doing pick-and-place sub-tasks in our env,
    against the same oracle in the CPU env. Each env draws its own reset states, or with `--paired` our env is
    reset to the CPU env's reset state of each episode, so both run the same starts, sub-tasks and oracle noise.
+`--impl warp` measures our env on MJX's MuJoCo Warp backend (needs warp-lang; on a CPU it runs slowly).
 `--write-reference PATH` instead stores CPU start states, actions and observations (npz) so that
 benchmarks/cube_speed.py can measure solver variants' drift on a machine without ogbench.
 
@@ -102,7 +103,8 @@ def measure(num_cubes: int, args) -> dict:
     import jax
     import jax.numpy as jnp
 
-    env = CubeEnv(num_cubes, 1)
+    warp = ({"impl": "warp", "warp_worlds": max(args.states, args.drift, 1)} if args.impl == "warp" else {})
+    env = CubeEnv(num_cubes, 1, **warp)
     cpu = fidelity.ogbench_env(num_cubes, 1)
     jitted = fidelity.JittedEnv(env)
     result = {}
@@ -197,6 +199,7 @@ def main():
     parser.add_argument("--write-reference", type=Path, help="store CPU oracle segments (npz) and exit")
     parser.add_argument("--out", type=Path, default=Path(__file__).parent / "results" / "cube-fidelity.json")
     parser.add_argument("--parts", default=",".join(PARTS), help=f"which of {','.join(PARTS)} to measure")
+    parser.add_argument("--impl", choices=("jax", "warp"), default="jax", help="our env's MJX physics backend")
     parser.add_argument("--paired", action="store_true",
                         help="oracle part: reset our env to the CPU env's reset state of each episode")
     args = parser.parse_args()
@@ -223,7 +226,7 @@ def main():
                "machine": platform.processor() or platform.machine(), "device": str(jax.devices()[0]),
                "versions": {"jax": jax.__version__, "mujoco": mujoco.__version__, "ogbench": ogbench.__version__
                             if hasattr(ogbench, "__version__") else "1.2.2"},
-               "scenes": {}}
+               "impl": args.impl, "scenes": {}}
     for num_cubes in scenes:
         results["scenes"][{1: "cube-single-task1", 2: "cube-double-task1"}[num_cubes]] = measure(num_cubes, args)
         args.out.parent.mkdir(parents=True, exist_ok=True)
