@@ -2,8 +2,8 @@
 
 `--backend mjx` (default): the JAX oracle collector (`envs.manipspace.oracle`), one jitted call of `--steps`
 steps for each scene, physics backend (`--physics jax,warp`) and batch size, compiled ahead of time: compile
-time, transitions/s of the call, peak device memory. `--backend ogbench-cpu`: OGBench's own oracle in its CPU env, 1 worker and `--workers` workers,
-through `mjx_o2o.data.generate.collect_ogbench_cpu` (process start and env build included).
+time, transitions/s of the call, peak device memory. `--backend ogbench-cpu`: OGBench's own oracle in its CPU
+env, 1 worker and `--workers` workers, through `mjx_o2o.data.generate.collect_ogbench_cpu` (process start and env build included).
 
     python benchmarks/cube_data_speed.py                       # on the GPU
     python benchmarks/cube_data_speed.py --backend ogbench-cpu  # on a CPU box

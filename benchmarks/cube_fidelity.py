@@ -29,6 +29,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from envs.manipspace import fidelity  # noqa: E402
 from envs.manipspace.cube_env import CubeEnv  # noqa: E402
+from envs.registry import physics_options  # noqa: E402
 
 HORIZON = 50
 
@@ -103,8 +104,8 @@ def measure(num_cubes: int, args) -> dict:
     import jax
     import jax.numpy as jnp
 
-    warp = ({"impl": "warp", "warp_worlds": max(args.states, args.drift, 1)} if args.impl == "warp" else {})
-    env = CubeEnv(num_cubes, 1, **warp)
+    scene = {1: "cube-single", 2: "cube-double"}[num_cubes]
+    env = CubeEnv(num_cubes, 1, **physics_options(scene, args.impl, max(args.states, args.drift, 1)))
     cpu = fidelity.ogbench_env(num_cubes, 1)
     jitted = fidelity.JittedEnv(env)
     result = {}

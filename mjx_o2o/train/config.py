@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import dataclasses
 
+from envs.registry import PHYSICS
+
 
 @dataclasses.dataclass(frozen=True)
 class RunConfig:
@@ -49,7 +51,7 @@ class RunConfig:
             (len(self.seeds) == len(set(self.seeds)) and self.seeds, "--seeds must be distinct and non-empty"),
             (self.eval_episodes > 0, "--eval-episodes must be positive"),
             (self.scan_unroll >= 1, "--scan-unroll must be at least 1"),
-            (self.physics in ("jax", "warp"), f"--physics must be jax or warp, not {self.physics!r}"),
+            (self.physics in PHYSICS, f"--physics must be one of {', '.join(PHYSICS)}, not {self.physics!r}"),
         ]
         problems = [message for ok, message in checks if not ok]
         if problems:
