@@ -78,6 +78,8 @@ def train(
     exp_dir: Optional[str] = typer.Option(None, "--exp-dir"),
     checkpoint_dir: Optional[str] = typer.Option(None, "--checkpoint-dir"),
     resume: bool = typer.Option(False, "--resume", help="continue the run named --run-name from its checkpoint"),
+    time_limit_s: Optional[float] = typer.Option(None, "--time-limit-s", help="checkpoint and stop after the chunk "
+                                                 "that passes this wall time (then --resume)"),
     progress: bool = typer.Option(True, "--progress/--no-progress"),
 ):
     """Run one experiment end to end: offline phase, online phase, evaluations, logs, plot, checkpoints.
@@ -108,10 +110,13 @@ def train(
         save_interval=save_interval, num_envs=num_envs, utd=utd, scan_unroll=scan_unroll, physics=physics,
         buffer_capacity=buffer_capacity, offline_data=offline_data, offline_ratio=offline_ratio,
         wsrl_steps=wsrl_steps, dataset_path=dataset_path, exp_dir=exp_dir, checkpoint_dir=checkpoint_dir,
-        resume=resume, progress=progress)
+        resume=resume, progress=progress, time_limit_s=time_limit_s)
     outputs = run_train(config, agent_overrides, sweep)
     for run_dir, row in zip(outputs.run_dirs, outputs.final_eval):
         typer.echo(f"{run_dir}: final success {float(row['eval/success_rate']):.3f}")
+    if not outputs.final_eval:
+        typer.echo(f"stopped at the --time-limit-s; continue with the same flags and --resume --run-name "
+                   f"{outputs.checkpoint_dir.name}")
     typer.echo(f"checkpoints: {outputs.checkpoint_dir}")
 
 
@@ -153,6 +158,8 @@ def data_generate(
     workers: Optional[int] = typer.Option(None, "--workers", help="ogbench-cpu processes (default: CPU cores)"),
     physics: str = typer.Option("jax", "--physics", help="mjx backend's physics: jax, or warp (MuJoCo Warp, cube "
                                 'envs, needs `pip install "mujoco-mjx[warp]"`)'),
+    episodes_per_batch: int = typer.Option(256, "--episodes-per-batch", help="mjx backend: episodes per jitted "
+                                           "call (more is faster on a GPU, up to its memory)"),
 ):
     """Write <dataset>.npz, <dataset>-val.npz and a manifest in OGBench's format."""
     from mjx_o2o.data.datasets import data_dir
@@ -160,7 +167,7 @@ def data_generate(
 
     paths = generate_dataset(env, out or data_dir(), seed=seed, num_episodes=num_episodes,
                              steps_per_episode=steps_per_episode, overwrite=overwrite, backend=backend,
-                             workers=workers, physics=physics)
+                             workers=workers, physics=physics, episodes_per_batch=episodes_per_batch)
     for path in paths:
         typer.echo(str(path))
 

@@ -59,6 +59,7 @@ def test_generated_dataset_is_ogbench_format(pointmass_dataset, data_dir):
     assert val["terminals"].sum() == 20  # 10 % validation episodes
     manifest = json.loads(path.with_name("pointmass-noisy-v0.manifest.json").read_text())
     assert manifest["num_episodes"] == 200 and len(manifest["config_hash"]) == 16
+    assert set(manifest["timing"]) == {"train_collect_s", "train_write_s", "val_collect_s", "val_write_s"}
     assert 0.0 < (dataset["rewards"] == 0).mean() < 0.2  # the goal is visited, but rarely
     np.testing.assert_array_equal(dataset["observations"][:, :2], dataset["qpos"])  # obs = qpos ‖ qvel
 

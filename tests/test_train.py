@@ -124,6 +124,23 @@ def test_resume_is_bit_for_bit(tmp_path):
         strip = lambda rows: [{k: v for k, v in r.items() if k != "wall_time"} for r in rows]
         assert strip(_eval_rows(seed_dir_a)) == strip(_eval_rows(seed_dir_b))
 
+    # Out of wall time after the first chunk: a checkpoint off the save grid, then --resume finishes the same run
+    # (without the limit, which a resume may change) and the timing sums both sessions.
+    timed_out = Run(_config(tmp_path / "c", time_limit_s=1e-6, **settings))
+    assert timed_out.run().final_eval == []
+    assert Checkpointer(timed_out.checkpoint_dir).latest_step() == timed_out.config.log_interval
+    first = json.loads((timed_out.run_dirs[0] / "timing.json").read_text())
+    assert first["finished"] is False and first["sessions"] == 1
+    finished = Run(_config(tmp_path / "c", resume=True, **settings))
+    finished.run()
+    for a, b in zip(jax.tree.leaves(expected), jax.tree.leaves(_final_state(finished))):
+        np.testing.assert_array_equal(a, b)
+    timing = json.loads((finished.run_dirs[1] / "timing.json").read_text())
+    assert timing["finished"] is True and timing["sessions"] == 2 and timing["total_s"] > first["total_s"]
+    assert timing["compile_s"] > first["compile_s"]  # the resumed session compiled its chunks again
+    parts = sum(timing[k] for k in ("compile_s", "offline_s", "online_s", "eval_s", "checkpoint_s", "host_s"))
+    assert parts == pytest.approx(timing["total_s"])
+
     with pytest.raises(CheckpointError, match=r"other values of \['agent.alpha'\]"):
         Run(_config(tmp_path / "b", resume=True, **settings), agent_overrides={"alpha": 1.0}).run()
     latest = max(p for p in resumed.checkpoint_dir.iterdir() if p.name.isdigit())

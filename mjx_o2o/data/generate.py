@@ -20,6 +20,7 @@ import json
 import math
 import multiprocessing
 import os
+import time
 from functools import partial
 from pathlib import Path
 
@@ -140,12 +141,18 @@ def generate_dataset(env_name: str, out_dir: str | Path, seed: int = 0, num_epis
     else:
         collect = lambda episodes, split_seed, desc: collect_ogbench_cpu(
             OGBENCH_CPU_FAMILIES[spec.family], episodes, steps_per_episode, split_seed, workers, desc)
-    for path, episodes, split_seed in ((train_path, num_episodes, seed),
-                                       (val_path, settings["val_episodes"], seed + 1_000_003)):
+    timing = {}  # wall seconds; the first collection includes the compile (mjx) or the process starts
+    for split, path, episodes, split_seed in (("train", train_path, num_episodes, seed),
+                                              ("val", val_path, settings["val_episodes"], seed + 1_000_003)):
+        started = time.perf_counter()
         arrays = collect(episodes, split_seed, f"generating {path.name} ({backend})")
+        timing[f"{split}_collect_s"] = round(time.perf_counter() - started, 2)
+        started = time.perf_counter()
         tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp.npz")  # atomic, even with parallel writers
         np.savez_compressed(tmp, **arrays)
         tmp.replace(path)
-    manifest_path.write_text(json.dumps({**settings, "workers": workers if backend == "ogbench-cpu" else None},
-                                        indent=2))
+        timing[f"{split}_write_s"] = round(time.perf_counter() - started, 2)
+    extra = {"workers": workers if backend == "ogbench-cpu" else None,
+             "episodes_per_batch": batch_size if backend == "mjx" else None, "timing": timing}
+    manifest_path.write_text(json.dumps({**settings, **extra}, indent=2))
     return train_path, val_path

@@ -35,6 +35,7 @@ class RunConfig:
     preset: str | None = None
     resume: bool = False
     progress: bool = True
+    time_limit_s: float | None = None  # checkpoint and stop after the chunk that passes this wall time
 
     def validate(self) -> None:
         """Static shapes need the phases to split into whole log chunks; say which flag to change."""
@@ -51,6 +52,7 @@ class RunConfig:
             (len(self.seeds) == len(set(self.seeds)) and self.seeds, "--seeds must be distinct and non-empty"),
             (self.eval_episodes > 0, "--eval-episodes must be positive"),
             (self.scan_unroll >= 1, "--scan-unroll must be at least 1"),
+            (self.time_limit_s is None or self.time_limit_s > 0, "--time-limit-s must be positive"),
             (self.physics in PHYSICS, f"--physics must be one of {', '.join(PHYSICS)}, not {self.physics!r}"),
         ]
         problems = [message for ok, message in checks if not ok]

@@ -24,7 +24,7 @@ from mjx_o2o.plots import plot_success
 from mjx_o2o.train.config import RunConfig
 from mjx_o2o.train.trainer import RunState, Trainer
 
-RESUME_IGNORED = ("resume", "progress")
+RESUME_IGNORED = ("resume", "progress", "time_limit_s")
 
 
 def make_env(config: RunConfig, num_runs: int):
@@ -114,17 +114,21 @@ class Run:
 
     # --- the run -------------------------------------------------------------------------------------------------
     def run(self, stop_after: int | None = None) -> RunOutputs:
-        """Run to the end, or return after the first checkpoint at or past step `stop_after` (a preemption)."""
+        """Run to the end, or return after the first checkpoint at or past step `stop_after` (a preemption), or
+        after the chunk that passes `--time-limit-s` (checkpointed there, so `--resume` goes on from it)."""
         cfg, trainer = self.config, self.trainer
         checkpointer = Checkpointer(self.checkpoint_dir)
         states = trainer.init_states(self.run_seeds, self.hparams)
         bridged = False
+        timing = {"compile_s": 0.0, "offline_s": 0.0, "online_s": 0.0, "eval_s": 0.0, "checkpoint_s": 0.0,
+                  "host_s": 0.0, "total_s": 0.0, "sessions": 0}
         if cfg.resume:
             states, meta = checkpointer.restore(states)
             self._check_resumable(meta)
             bridged = meta["bridged"]
+            timing.update(meta.get("timing", {}))  # the wall clock of the whole run, over all its sessions
+        timing["sessions"] += 1
         states = trainer.shard(states)
-        timing = {"compile_s": 0.0, "offline_s": 0.0, "online_s": 0.0, "eval_s": 0.0, "checkpoint_s": 0.0}
         step = int(states.offline_step[0]) + int(states.online_step[0])
         timing["devices"] = trainer.num_shards
         train_logs, eval_logs = self._open_logs(states, truncate_after=step if cfg.resume else None)
@@ -135,21 +139,34 @@ class Run:
             write_json(d / "flags.json", flags)
 
         start = time.perf_counter()
+        session = {k: timing[k] for k in timing if k.endswith("_s")}  # the sums before this session
         total = cfg.offline_steps + cfg.online_steps
         bar = tqdm(total=total, initial=step, disable=not cfg.progress, unit="step", dynamic_ncols=True)
         last_success = None
 
-        def save(states, bridged) -> bool:
-            """Checkpoint; True when the run should stop here (`stop_after` reached)."""
+        def close_timing() -> None:
+            timing["total_s"] = session["total_s"] + time.perf_counter() - start
+            timing["host_s"] = session["host_s"] + (time.perf_counter() - start) - sum(
+                timing[k] - session[k] for k in session if k not in ("host_s", "total_s"))
+
+        def save(states, bridged, force: bool = False) -> bool:
+            """Checkpoint; True when the run should stop here (`stop_after` reached, or `force`)."""
             t = time.perf_counter()
             saved_step = int(states.offline_step[0]) + int(states.online_step[0])
-            checkpointer.save(saved_step, states, {"flags": self._flags(), "bridged": bridged})
+            close_timing()  # stored with the checkpoint, so a resumed run goes on summing its wall clock
+            checkpointer.save(saved_step, states, {"flags": self._flags(), "bridged": bridged, "timing": timing})
             timing["checkpoint_s"] += time.perf_counter() - t
-            return stop_after is not None and saved_step >= stop_after
+            return force or (stop_after is not None and saved_step >= stop_after)
+
+        def out_of_time() -> bool:
+            return cfg.time_limit_s is not None and time.perf_counter() - start > cfg.time_limit_s
 
         def stopped() -> RunOutputs:
             bar.close()
             checkpointer.close()
+            close_timing()
+            for d in self.run_dirs:
+                write_json(d / "timing.json", {**timing, "finished": False})
             return RunOutputs(self.run_dirs, self.checkpoint_dir, [], timing)
 
         def evaluate(states, phase):
@@ -203,7 +220,8 @@ class Run:
             step = int(states.offline_step[0])
             if step % cfg.eval_interval == 0 or step == cfg.offline_steps:
                 final_rows = evaluate(states, "offline")
-            if step % cfg.save_interval == 0 and step < cfg.offline_steps and save(states, False):
+            if step < cfg.offline_steps and (step % cfg.save_interval == 0 or out_of_time()) and save(
+                    states, False, force=out_of_time()):
                 return stopped()
 
         if not bridged:
@@ -220,18 +238,18 @@ class Run:
             online = int(states.online_step[0])
             if online % cfg.eval_interval == 0 or online == cfg.online_steps:
                 final_rows = evaluate(states, "online")
-            if (online % cfg.save_interval == 0 or online == cfg.online_steps) and save(states, True):
-                if online < cfg.online_steps:
-                    return stopped()
+            done = online == cfg.online_steps
+            if (online % cfg.save_interval == 0 or done or out_of_time()) and save(
+                    states, True, force=out_of_time()) and not done:
+                return stopped()
         bar.close()
         if final_rows is None:  # resumed a run that had already finished
             final_rows = [log.rows()[-1] for log in eval_logs]
         checkpointer.close()
-        timing["total_s"] = time.perf_counter() - start
-        timing["host_s"] = timing["total_s"] - sum(v for k, v in timing.items() if k.endswith("_s") and k != "total_s")
+        close_timing()
         self._plot(eval_logs)
         for d in self.run_dirs:
-            write_json(d / "timing.json", timing)
+            write_json(d / "timing.json", {**timing, "finished": True})
         return RunOutputs(self.run_dirs, self.checkpoint_dir, final_rows, timing)
 
     # --- helpers -----------------------------------------------------------------------------------------------
