@@ -1,8 +1,8 @@
 #!/bin/bash
-# A full-budget FQL run on cube-double (500K offline + 100K online, 2 seeds as one program, 256 envs online,
+# A full-budget FQL run on cube-double (500K offline + 100K online, $SEEDS (default 0; 0,1 = one program), 256 envs,
 # MuJoCo Warp physics) across 10-minute device calls: the first call generates the dataset and starts the run,
 # each later call (same warm machine) resumes it. Usage, from the repo root on the device:
-#   bash benchmarks/gpu_full_run.sh <seconds this call may take> [--resume]
+#   SEEDS=0 bash benchmarks/gpu_full_run.sh <seconds this call may take> [--resume]
 # Needs wheels + warp in /tmp/site (.gpu_carry/warp/part2/setup.sh); copies logs and run dirs to $OUT.
 set -u
 BUDGET=${1:?seconds}
@@ -22,8 +22,8 @@ fi
 LEFT=$(( BUDGET - ($(date +%s) - T0) - 75 ))  # margin: dataset load before the clock, last chunk, save, copy
 echo "training for at most ${LEFT}s"
 python3 -c "from mjx_o2o.cli import main; main()" train --env cube-double-play-singletask-task1-v0 --agent fql \
-  --alpha 300 --seeds 0,1 --physics warp --num-envs 256 --eval-episodes 50 --run-group full --run-name fql-warp \
-  --time-limit-s $LEFT --no-progress $RESUME > "$OUT/train${RESUME:+-resume}-$(date +%H%M%S).log" 2>&1
+  --alpha 300 --seeds ${SEEDS:-0} --physics warp --num-envs 256 --eval-episodes 50 --run-group full \
+  --run-name fql-warp --time-limit-s $LEFT --no-progress $RESUME > "$OUT/train${RESUME:+-resume}-$(date +%H%M%S).log" 2>&1
 echo "train rc=$? $(( $(date +%s) - T0 ))s"
 tail -n 4 "$OUT"/train*.log | cut -c1-400
 mkdir -p "$OUT/exp" && cp -r exp/full "$OUT/exp/" 2>/dev/null
