@@ -158,6 +158,25 @@ def bench_eval(env_name: str, repeats: int, physics: str = "jax") -> dict:
             "seconds_per_eval": round(seconds, 3)}
 
 
+def full_run_estimate(results: dict) -> list[dict]:
+    """A full cube-double run of the course's protocol (500K offline updates, 100K online env steps at UTD 1,
+    an evaluation every 100K steps plus step 0: 7 rounds) for one run, from the measured pieces; compile is the
+    sum of the three programs' compiles."""
+    config = RunConfig()
+    offline = next(r for r in results["offline_fql_cube_double"] if r["mode"] == "scanned" and r["runs"] == 1)
+    evaluation = results["eval_cube_double"][-1]
+    rounds = (config.offline_steps + config.online_steps) // config.eval_interval + 1
+    estimates = []
+    for online in results["online_fql_cube_double"]:
+        parts = {"offline_s": config.offline_steps / offline["updates_per_s_per_run"],
+                 "online_s": config.online_steps / online["env_steps_per_s_per_run"],
+                 "eval_s": rounds * evaluation["seconds_per_eval"],
+                 "compile_s": offline["compile_s"] + online["compile_s"] + evaluation["compile_s"]}
+        estimates.append({"num_envs": online["num_envs"], "physics": online["physics"],
+                          **{k: round(v, 1) for k, v in parts.items()}, "total_s": round(sum(parts.values()), 1)})
+    return estimates
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--quick", action="store_true", help="tiny sizes, to check the script on a CPU")
@@ -209,10 +228,14 @@ def main() -> None:
             for runs in (1, 8):
                 save(bench_online("pointmass", num_envs, runs, iterations, repeats), "online_fql_pointmass")
     if "cube-double" in parts:
+        if "offline" not in parts:  # the offline phase's rate on this card, for the full-run estimate
+            save(bench_offline_scanned(1, updates, dataset_size, repeats), "offline_fql_cube_double")
         for num_envs in (int(n) for n in args.num_envs.split(",")):
             iterations = 2 if quick else max(4, min(100, 1024 // num_envs))
             save(bench_online("cube-double", num_envs, 1, iterations, repeats, args.physics), "online_fql_cube_double")
         save(bench_eval("cube-double", repeats, args.physics), "eval_cube_double")
+        results["full_run_estimate"] = full_run_estimate(results)
+        path.write_text(json.dumps(record, indent=2))
     print(path)
 
 
