@@ -23,7 +23,8 @@ LEFT=$(( BUDGET - ($(date +%s) - T0) - 75 ))  # margin: dataset load before the 
 echo "training for at most ${LEFT}s"
 python3 -c "from mjx_o2o.cli import main; main()" train --env cube-double-play-singletask-task1-v0 --agent fql \
   --alpha 300 --seeds ${SEEDS:-0} --physics warp --num-envs 256 --eval-episodes 50 --run-group full \
-  --run-name fql-warp --time-limit-s $LEFT --no-progress $RESUME > "$OUT/train${RESUME:+-resume}-$(date +%H%M%S).log" 2>&1
+  --run-name fql-warp --time-limit-s $LEFT --no-progress $RESUME \
+  > "$OUT/train${RESUME:+-resume}-$(date +%H%M%S).log" 2>&1
 echo "train rc=$? $(( $(date +%s) - T0 ))s"
 tail -n 4 "$OUT"/train*.log | cut -c1-400
 mkdir -p "$OUT/exp" && cp -r exp/full "$OUT/exp/" 2>/dev/null

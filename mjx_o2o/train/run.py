@@ -144,10 +144,15 @@ class Run:
         bar = tqdm(total=total, initial=step, disable=not cfg.progress, unit="step", dynamic_ncols=True)
         last_success = None
 
-        def close_timing() -> None:
-            timing["total_s"] = session["total_s"] + time.perf_counter() - start
-            timing["host_s"] = session["host_s"] + (time.perf_counter() - start) - sum(
+        def close_timing(finished: bool | None = None) -> None:
+            """Bring total and host time up to now; with `finished`, also write every run dir's timing.json."""
+            elapsed = time.perf_counter() - start
+            timing["total_s"] = session["total_s"] + elapsed
+            timing["host_s"] = session["host_s"] + elapsed - sum(
                 timing[k] - session[k] for k in session if k not in ("host_s", "total_s"))
+            if finished is not None:
+                for d in self.run_dirs:
+                    write_json(d / "timing.json", {**timing, "finished": finished})
 
         def save(states, bridged, force: bool = False) -> bool:
             """Checkpoint; True when the run should stop here (`stop_after` reached, or `force`)."""
@@ -164,9 +169,7 @@ class Run:
         def stopped() -> RunOutputs:
             bar.close()
             checkpointer.close()
-            close_timing()
-            for d in self.run_dirs:
-                write_json(d / "timing.json", {**timing, "finished": False})
+            close_timing(finished=False)
             return RunOutputs(self.run_dirs, self.checkpoint_dir, [], timing)
 
         def evaluate(states, phase):
@@ -220,8 +223,8 @@ class Run:
             step = int(states.offline_step[0])
             if step % cfg.eval_interval == 0 or step == cfg.offline_steps:
                 final_rows = evaluate(states, "offline")
-            if step < cfg.offline_steps and (step % cfg.save_interval == 0 or out_of_time()) and save(
-                    states, False, force=out_of_time()):
+            late = out_of_time()
+            if step < cfg.offline_steps and (step % cfg.save_interval == 0 or late) and save(states, False, late):
                 return stopped()
 
         if not bridged:
@@ -238,18 +241,15 @@ class Run:
             online = int(states.online_step[0])
             if online % cfg.eval_interval == 0 or online == cfg.online_steps:
                 final_rows = evaluate(states, "online")
-            done = online == cfg.online_steps
-            if (online % cfg.save_interval == 0 or done or out_of_time()) and save(
-                    states, True, force=out_of_time()) and not done:
+            done, late = online == cfg.online_steps, out_of_time()
+            if (online % cfg.save_interval == 0 or done or late) and save(states, True, late) and not done:
                 return stopped()
         bar.close()
         if final_rows is None:  # resumed a run that had already finished
             final_rows = [log.rows()[-1] for log in eval_logs]
         checkpointer.close()
-        close_timing()
+        close_timing(finished=True)
         self._plot(eval_logs)
-        for d in self.run_dirs:
-            write_json(d / "timing.json", {**timing, "finished": True})
         return RunOutputs(self.run_dirs, self.checkpoint_dir, final_rows, timing)
 
     # --- helpers -----------------------------------------------------------------------------------------------
