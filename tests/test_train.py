@@ -174,6 +174,8 @@ def test_nan_stops_the_run_at_its_step(tmp_path):
 def test_invalid_run_settings_name_the_flag(tmp_path):
     with pytest.raises(ValueError, match="--eval-interval must be a multiple of --log-interval"):
         _config(tmp_path, eval_interval=750).validate()
+    with pytest.raises(ValueError, match="--time-limit-s must be positive"):
+        _config(tmp_path, time_limit_s=0).validate()
     with pytest.raises(ValueError, match="Unknown agent 'td3'"):
         configs.agent_config("td3", "pointmass")
 
