@@ -1,5 +1,5 @@
 #!/bin/bash
-# A full-budget FQL run on cube-double (500K offline + 100K online, $SEEDS (default 0; 0,1 = one program), 256 envs,
+# A full-budget FQL run on cube-double (500K offline + 100K online, $SEEDS (default 0; 0,1 = one program), 250 envs,
 # MuJoCo Warp physics) across 10-minute device calls: the first call generates the dataset and starts the run,
 # each later call (same warm machine) resumes it. Usage, from the repo root on the device:
 #   SEEDS=0 bash benchmarks/gpu_full_run.sh <seconds this call may take> [--resume]
@@ -22,7 +22,7 @@ fi
 LEFT=$(( BUDGET - ($(date +%s) - T0) - 75 ))  # margin: dataset load before the clock, last chunk, save, copy
 echo "training for at most ${LEFT}s"
 python3 -c "from mjx_o2o.cli import main; main()" train --env cube-double-play-singletask-task1-v0 --agent fql \
-  --alpha 300 --seeds ${SEEDS:-0} --physics warp --num-envs 256 --eval-episodes 50 --run-group full \
+  --alpha 300 --seeds ${SEEDS:-0} --physics warp --num-envs 250 --eval-episodes 50 --run-group full \
   --run-name fql-warp --time-limit-s $LEFT --no-progress $RESUME \
   > "$OUT/train${RESUME:+-resume}-$(date +%H%M%S).log" 2>&1
 echo "train rc=$? $(( $(date +%s) - T0 ))s"
