@@ -176,6 +176,8 @@ def test_invalid_run_settings_name_the_flag(tmp_path):
         _config(tmp_path, eval_interval=750).validate()
     with pytest.raises(ValueError, match="--time-limit-s must be positive"):
         _config(tmp_path, time_limit_s=0).validate()
+    with pytest.raises(ValueError, match=r"multiple of --num-envs \(256\): try --num-envs 250 or 500"):
+        configs.run_config(env_name="cube-double", num_envs=256).validate()
     with pytest.raises(ValueError, match="Unknown agent 'td3'"):
         configs.agent_config("td3", "pointmass")
 

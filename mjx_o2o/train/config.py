@@ -45,7 +45,7 @@ class RunConfig:
             (self.online_steps % self.log_interval == 0, "--online-steps must be a multiple of --log-interval"),
             (self.eval_interval % self.log_interval == 0, "--eval-interval must be a multiple of --log-interval"),
             (self.save_interval % self.log_interval == 0, "--save-interval must be a multiple of --log-interval"),
-            (self.log_interval % self.num_envs == 0, "--log-interval must be a multiple of --num-envs"),
+            (self.log_interval % self.num_envs == 0, self._num_envs_hint()),
             (self.wsrl_steps % self.log_interval == 0, "--wsrl-steps must be a multiple of --log-interval"),
             (0.0 <= self.offline_ratio < 1.0, "--offline-ratio must lie in [0, 1)"),
             (self.offline_data >= -1, "--offline-data must be -1 (all) or a count >= 0"),
@@ -58,6 +58,15 @@ class RunConfig:
         problems = [message for ok, message in checks if not ok]
         if problems:
             raise ValueError("; ".join(problems) + ".")
+
+    def _num_envs_hint(self) -> str:
+        """Each log chunk steps every env the same number of times, so --num-envs must divide the chunk."""
+        fitting = [n for n in range(1, self.log_interval + 1) if self.log_interval % n == 0]
+        below = [n for n in fitting if n < self.num_envs][-1:]
+        above = [n for n in fitting if n > self.num_envs][:1]
+        return (f"--log-interval ({self.log_interval}) must be a multiple of --num-envs ({self.num_envs}): "
+                f"try --num-envs {' or '.join(map(str, below + above))}, or a --log-interval that --num-envs "
+                "divides and that divides the phase lengths")
 
     @property
     def name(self) -> str:
