@@ -125,13 +125,14 @@ def test_resume_is_bit_for_bit(tmp_path):
         assert strip(_eval_rows(seed_dir_a)) == strip(_eval_rows(seed_dir_b))
 
     # Out of wall time after the first chunk: a checkpoint off the save grid, then --resume finishes the same run
-    # (without the limit, which a resume may change) and the timing sums both sessions.
+    # (without the limit, which a resume may change) and the timing sums both sessions. It was started without
+    # --run-name and resumes with the --run-name that the stop message prints.
     timed_out = Run(_config(tmp_path / "c", time_limit_s=1e-6, **settings))
     assert timed_out.run().final_eval == []
     assert Checkpointer(timed_out.checkpoint_dir).latest_step() == timed_out.config.log_interval
     first = json.loads((timed_out.run_dirs[0] / "timing.json").read_text())
     assert first["finished"] is False and first["sessions"] == 1
-    finished = Run(_config(tmp_path / "c", resume=True, **settings))
+    finished = Run(_config(tmp_path / "c", resume=True, run_name=timed_out.checkpoint_dir.name, **settings))
     finished.run()
     for a, b in zip(jax.tree.leaves(expected), jax.tree.leaves(_final_state(finished))):
         np.testing.assert_array_equal(a, b)

@@ -24,7 +24,9 @@ from mjx_o2o.plots import plot_success
 from mjx_o2o.train.config import RunConfig
 from mjx_o2o.train.trainer import RunState, Trainer
 
-RESUME_IGNORED = ("resume", "progress", "time_limit_s")
+# Not settings of the run: how this session drives it, and the name that picks its directory (a run started
+# without --run-name, or renamed fql-2 because fql existed, resumes with --run-name <its directory name>).
+RESUME_IGNORED = ("resume", "progress", "time_limit_s", "run_name")
 
 
 def make_env(config: RunConfig, num_runs: int):
