@@ -63,7 +63,7 @@ def train(
     utd: Optional[int] = typer.Option(None, "--utd", help="updates per online env transition"),
     scan_unroll: Optional[int] = typer.Option(None, "--scan-unroll", help="unroll of the scanned update loops (speed)"),
     physics: Optional[str] = typer.Option(None, "--physics", help="MJX backend: jax, or warp (MuJoCo Warp, cube envs, "
-                                          'needs `pip install "mujoco-mjx[warp]"`; ~25x the env-steps/s on a GPU)'),
+                                          'needs `pip install "mujoco-mjx\\[warp]"`; ~25x the env-steps/s on a GPU)'),
     buffer_capacity: Optional[int] = typer.Option(None, "--replay-buffer-capacity", "--replay_buffer_capacity"),
     offline_data: Optional[int] = typer.Option(None, "--offline-data", "--offline_data"),
     offline_ratio: Optional[float] = typer.Option(None, "--offline-ratio", "--offline_ratio"),
@@ -157,7 +157,7 @@ def data_generate(
                                 "where the env has it"),
     workers: Optional[int] = typer.Option(None, "--workers", help="ogbench-cpu processes (default: CPU cores)"),
     physics: str = typer.Option("jax", "--physics", help="mjx backend's physics: jax, or warp (MuJoCo Warp, cube "
-                                'envs, needs `pip install "mujoco-mjx[warp]"`)'),
+                                'envs, needs `pip install "mujoco-mjx\\[warp]"`)'),
     episodes_per_batch: int = typer.Option(256, "--episodes-per-batch", help="mjx backend: episodes per jitted "
                                            "call (more is faster on a GPU, up to its memory)"),
 ):
@@ -213,13 +213,14 @@ def experts_train(
 
 
 def main() -> None:
-    """Console entry point: bad input ends with one line naming the problem, not a traceback."""
+    """Console entry point: bad input or a missing optional package ends with one line naming the problem (and
+    the fix), not a traceback."""
     from mjx_o2o.checkpoint import CheckpointError
     from mjx_o2o.data.datasets import DatasetError
 
     try:
         app()
-    except (ValueError, FileExistsError, DatasetError, CheckpointError, FloatingPointError) as err:
+    except (ValueError, ImportError, FileExistsError, DatasetError, CheckpointError, FloatingPointError) as err:
         typer.echo(f"error: {err}", err=True)
         sys.exit(2)
 

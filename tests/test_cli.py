@@ -1,5 +1,6 @@
 """The console entry point: course flag aliases reach the run config; bad input ends in one line, exit code 2."""
 
+import importlib.util
 import subprocess
 import sys
 
@@ -55,3 +56,23 @@ def test_bad_input_is_one_line(args, message):
     assert result.returncode == 2
     lines = [line for line in result.stderr.splitlines() if line.startswith("error:")]
     assert len(lines) == 1 and message in lines[0]
+
+
+def test_missing_warp_is_one_line_naming_the_fix(monkeypatch, capsys):
+    """README's Warp line on a machine without warp-lang: the install command, not an ImportError traceback."""
+    real_find_spec = importlib.util.find_spec
+    monkeypatch.setattr(importlib.util, "find_spec",
+                        lambda name, *a: None if name == "warp" else real_find_spec(name, *a))
+    monkeypatch.setattr(sys, "argv", ["mjx-o2o", "train", "--agent", "fql", "--env", "cube-double", "--num-envs",
+                                      "1000", "--physics", "warp"])
+    with pytest.raises(SystemExit) as stop:
+        cli.main()
+    assert stop.value.code == 2
+    assert capsys.readouterr().err.startswith('error: --physics warp needs warp-lang: pip install "mujoco-mjx[warp]"')
+
+
+def test_help_keeps_the_install_extra():
+    """Rich markup would eat `[warp]` from the help's install command."""
+    for command in (["train"], ["data", "generate"]):
+        result = CliRunner().invoke(cli.app, [*command, "--help"], env={"COLUMNS": "400"})
+        assert 'pip install "mujoco-mjx[warp]"' in result.output, result.output
