@@ -11,7 +11,7 @@ import typer
 
 app = typer.Typer(add_completion=False, no_args_is_help=False, pretty_exceptions_enable=False,
                   help="Offline-to-online RL on OGBench-style MJX tasks, end to end on one accelerator.")
-data_app = typer.Typer(add_completion=False, help="Generate or inspect OGBench-format datasets.")
+data_app = typer.Typer(add_completion=False, help="Generate OGBench-format datasets.")
 app.add_typer(data_app, name="data")
 experts_app = typer.Typer(add_completion=False, help="Train the antsoccer experts behind the navigate dataset.")
 app.add_typer(experts_app, name="experts")

@@ -1,6 +1,8 @@
 """Registry names, the point-mass env's OGBench semantics, and the training wrappers."""
 
 import importlib.util
+import subprocess
+import sys
 
 import jax
 import jax.numpy as jnp
@@ -52,6 +54,12 @@ def test_physics_options_pick_the_backend_or_name_the_fix(monkeypatch):
     monkeypatch.setattr(importlib.util, "find_spec",
                         lambda name, *a: object() if name == "warp" else real_find_spec(name, *a))
     assert physics_options("cube-single-play-singletask-task2-v0", "warp", 8) == {"impl": "warp", "warp_worlds": 8}
+
+
+def test_import_keeps_stdout_clean():
+    """MJX's "Failed to import warp" notice stays off stdout, where `mjx-o2o data generate` lists its files."""
+    result = subprocess.run([sys.executable, "-c", "import envs"], capture_output=True, text=True, check=True)
+    assert result.stdout == ""
 
 
 def test_pre_success_timing_and_termination(pointmass):
