@@ -157,11 +157,13 @@ def test_resume_is_bit_for_bit(tmp_path):
         Run(_config(tmp_path / "b", resume=True, **settings)).run()
 
 
-def test_existing_runs_are_never_overwritten(tmp_path):
+def test_existing_runs_are_never_overwritten(tmp_path, monkeypatch):
     settings = dict(agent="fql", offline_steps=500, online_steps=0, save_interval=500)
     first = Run(_config(tmp_path, **settings))
     second = Run(_config(tmp_path, **settings))
     assert first.run_dirs[0].name == "fql_seed0" and second.run_dirs[0].name == "fql-2_seed0"
+    # A --resume of a run that is not there is refused before the dataset is loaded (or generated for long).
+    monkeypatch.setattr("mjx_o2o.train.run.load_for_env", lambda *a, **k: pytest.fail("loaded the dataset"))
     with pytest.raises(CheckpointError, match="no run named 'other'"):
         Run(_config(tmp_path, run_name="other", resume=True, **settings))
 

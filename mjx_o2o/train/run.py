@@ -55,11 +55,14 @@ class Run:
         self.config = dataclasses.replace(config, env_name=self.env_name)
         self.agent_config = configs.agent_config(config.agent, self.env_name, config.preset, agent_overrides)
         self._plan_runs(sweep or {})
+        if self.config.resume:  # a wrong --run-name is refused before the dataset is loaded, or generated for long
+            self._choose_dirs()
         self.env = make_env(self.config, len(self.run_seeds))
         dataset, self.dataset_path = load_for_env(self.env_name, self.env, self.config.dataset_path,
                                                   physics=self.config.physics)
         self.trainer = Trainer(self.config, get_agent(config.agent), self.agent_config, self.env, dataset)
-        self._choose_dirs()
+        if not self.config.resume:  # after the dataset, so a failed load leaves no empty run dirs behind
+            self._choose_dirs()
 
     def _plan_runs(self, sweep: dict[str, list[float]]) -> None:
         """One run per (sweep point, seed): its seed, its hyper-parameters and its directory label."""
