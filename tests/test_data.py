@@ -59,9 +59,19 @@ def test_generated_dataset_is_ogbench_format(pointmass_dataset, data_dir):
     assert val["terminals"].sum() == 20  # 10 % validation episodes
     manifest = json.loads(path.with_name("pointmass-noisy-v0.manifest.json").read_text())
     assert manifest["num_episodes"] == 200 and len(manifest["config_hash"]) == 16
-    assert set(manifest["timing"]) == {"train_collect_s", "train_write_s", "val_collect_s", "val_write_s"}
+    assert set(manifest["timing"]) == {"collect_s", "train_write_s", "val_write_s"}
+    assert manifest["episodes_per_batch"] == 220  # both splits in one call of the 256 allowed, nothing padded
+    train_starts = raw["observations"][np.flatnonzero(raw["terminals"])[:-1] + 1]
+    assert not (train_starts == val["observations"][0]).all(axis=1).any()  # val's episodes are new ones
     assert 0.0 < (dataset["rewards"] == 0).mean() < 0.2  # the goal is visited, but rarely
     np.testing.assert_array_equal(dataset["observations"][:, :2], dataset["qpos"])  # obs = qpos ‖ qvel
+
+
+def test_even_batches_pad_at_most_one_episode_per_call():
+    from mjx_o2o.data.generate import even_batch_size
+
+    assert [even_batch_size(1100, cap) for cap in (512, 1100, 4096, 256)] == [367, 1100, 1100, 220]
+    assert even_batch_size(7, 1) == 1
 
 
 def test_generation_never_overwrites(data_dir, pointmass_dataset):

@@ -1,11 +1,14 @@
 """Generate OGBench-format datasets with an env family's scripted collector, in episode batches.
 
-Writes `<dataset>.npz`, `<dataset>-val.npz` (10 % as many episodes, another seed) and `<dataset>.manifest.json`
-(generator, backend, version, seed, sizes, config hash) so a cached file can be traced back to what made it.
+Writes `<dataset>.npz`, `<dataset>-val.npz` (10 % as many episodes) and `<dataset>.manifest.json` (generator,
+backend, version, seed, sizes, config hash) so a cached file can be traced back to what made it. Both splits come
+from one stream of episodes, the validation episodes after the training ones, so no batch is padded for the
+small split.
 
 Backends:
-- `mjx`: the family's JAX collector, a batch of episodes per jitted call. Every call gets the same batch size
-  (the last one is padded and trimmed), so a dataset compiles once.
+- `mjx`: the family's JAX collector, a batch of episodes per jitted call. Every call gets the same batch size,
+  the fewest calls of at most `episodes_per_batch` split evenly (the last one padded by at most one episode
+  per call), so a dataset compiles once.
 - `ogbench-cpu`: the `ogbench` package's own oracle in its own CPU env, in `workers` processes — the reference
   data (cube families only). Episodes are seeded one by one, so the data does not depend on `workers`.
 - `auto` (default): `mjx` on an accelerator; on a CPU-only machine `ogbench-cpu` where the family has it and
@@ -52,6 +55,13 @@ def resolve_backend(backend: str, family: str) -> str:
             raise ValueError("--backend ogbench-cpu needs the ogbench package: `pip install ogbench`, or use "
                              "--backend mjx.")
     return backend
+
+
+def even_batch_size(num_episodes: int, episodes_per_batch: int) -> int:
+    """The smallest batch that covers `num_episodes` in as few calls as `episodes_per_batch` allows: 1100
+    episodes at most 512 a call run as 3 calls of 367, not 3 of 512 (436 padded episodes of GPU time)."""
+    calls = math.ceil(num_episodes / episodes_per_batch)
+    return math.ceil(num_episodes / calls)
 
 
 def collect_mjx(env, collect_fn, num_episodes: int, steps_per_episode: int, seed: int, batch_size: int,
@@ -129,7 +139,7 @@ def generate_dataset(env_name: str, out_dir: str | Path, seed: int = 0, num_epis
                 **({"physics": physics} if backend == "mjx" else {})}
     settings["config_hash"] = hashlib.sha256(json.dumps(settings, sort_keys=True).encode()).hexdigest()[:16]
     if backend == "mjx":
-        batch_size = min(episodes_per_batch, num_episodes)
+        batch_size = even_batch_size(num_episodes + settings["val_episodes"], episodes_per_batch)
         env = make(spec.env_name(1), **physics_options(spec.env_name(1), physics, batch_size))
         collect_fn = collector(spec.env_name(1))
         if spec.collector_needs_experts:
@@ -141,12 +151,12 @@ def generate_dataset(env_name: str, out_dir: str | Path, seed: int = 0, num_epis
     else:
         collect = lambda episodes, split_seed, desc: collect_ogbench_cpu(
             OGBENCH_CPU_FAMILIES[spec.family], episodes, steps_per_episode, split_seed, workers, desc)
-    timing = {}  # wall seconds; the first collection includes the compile (mjx) or the process starts
-    for split, path, episodes, split_seed in (("train", train_path, num_episodes, seed),
-                                              ("val", val_path, settings["val_episodes"], seed + 1_000_003)):
-        started = time.perf_counter()
-        arrays = collect(episodes, split_seed, f"generating {path.name} ({backend})")
-        timing[f"{split}_collect_s"] = round(time.perf_counter() - started, 2)
+    started = time.perf_counter()  # wall seconds; collection includes the compile (mjx) or the process starts
+    stream = collect(num_episodes + settings["val_episodes"], seed, f"generating {spec.dataset_name} ({backend})")
+    timing = {"collect_s": round(time.perf_counter() - started, 2)}
+    boundary = num_episodes * steps_per_episode
+    for split, path, arrays in (("train", train_path, {k: v[:boundary] for k, v in stream.items()}),
+                                ("val", val_path, {k: v[boundary:] for k, v in stream.items()})):
         started = time.perf_counter()
         tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp.npz")  # atomic, even with parallel writers
         np.savez_compressed(tmp, **arrays)
