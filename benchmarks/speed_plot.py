@@ -75,6 +75,7 @@ def main() -> None:
     fig.suptitle(args.card)
     fig.tight_layout()
     out = args.out or RESULTS / f"scaling-{args.card.replace(' ', '-')}.png"
+    out = out if out.suffix else out.with_suffix(".png")  # matplotlib would add it; say the real path
     fig.savefig(out, dpi=120)
     print("wrote", out)
 

@@ -179,6 +179,8 @@ def test_invalid_run_settings_name_the_flag(tmp_path):
         _config(tmp_path, eval_interval=750).validate()
     with pytest.raises(ValueError, match="--time-limit-s must be positive"):
         _config(tmp_path, time_limit_s=0).validate()
+    with pytest.raises(ValueError, match=r"--wsrl-steps \(1500\) exceeds --online-steps"):
+        _config(tmp_path, wsrl_steps=1500, online_steps=1000).validate()
     with pytest.raises(ValueError, match=r"multiple of --num-envs \(256\): try --num-envs 250 or 500"):
         configs.run_config(env_name="cube-double", num_envs=256).validate()
     with pytest.raises(ValueError, match="Unknown agent 'td3'"):

@@ -47,6 +47,9 @@ class RunConfig:
             (self.save_interval % self.log_interval == 0, "--save-interval must be a multiple of --log-interval"),
             (self.log_interval % self.num_envs == 0, self._num_envs_hint()),
             (self.wsrl_steps % self.log_interval == 0, "--wsrl-steps must be a multiple of --log-interval"),
+            (self.wsrl_steps <= self.online_steps,
+             f"--wsrl-steps ({self.wsrl_steps}) exceeds --online-steps ({self.online_steps}): the warm-up would "
+             "take the whole online phase, which then makes no update"),
             (0.0 <= self.offline_ratio < 1.0, "--offline-ratio must lie in [0, 1)"),
             (self.offline_data >= -1, "--offline-data must be -1 (all) or a count >= 0"),
             (len(self.seeds) == len(set(self.seeds)) and self.seeds, "--seeds must be distinct and non-empty"),
