@@ -65,6 +65,17 @@ def test_scene_is_ogbench_model(single, double):
         assert ours.mj_model.opt.timestep == theirs.opt.timestep == 0.002
 
 
+def test_play_states_do_not_depend_on_numpy_global_draws(single):
+    """OGBench's oracle draws from numpy's global generator; the harness's states must not follow it."""
+    first = fidelity.play_states(single["cpu"], 3, seed=0)
+    np.random.seed(123)
+    np.random.uniform(size=7)
+    after = np.random.get_state()[1].copy()
+    for a, b in zip(first, fidelity.play_states(single["cpu"], 3, seed=0)):
+        np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(np.random.get_state()[1], after)  # and the caller's generator is left as it was
+
+
 def test_observation_matches_cpu_env(single, play):
     qpos, qvel, ctrl = play
     state = single["reset_to"](jax.random.split(jax.random.PRNGKey(0), len(qpos)), *_batch(qpos, qvel, ctrl))

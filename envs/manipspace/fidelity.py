@@ -58,7 +58,9 @@ def play_states(cpu_env, num_states: int, seed: int, steps_between: int = 7) -> 
     """Reachable (qpos, qvel, ctrl) triples: OGBench task resets followed by its own pick-and-place oracle.
 
     The oracle grasps, lifts, carries and places cubes, so the states include gripper-cube contact, held
-    cubes, moving arms and cubes at rest, which random actions alone rarely reach.
+    cubes, moving arms and cubes at rest, which random actions alone rarely reach. Its waypoint noise comes
+    from numpy's global generator, so that is seeded here (and restored after): unseeded, the states depended
+    on whatever had drawn from it before, and a test's states changed with the tests run before it.
     """
     from ogbench.manipspace.oracles.plan.cube_plan import CubePlanOracle
 
@@ -66,23 +68,28 @@ def play_states(cpu_env, num_states: int, seed: int, steps_between: int = 7) -> 
     rng = np.random.default_rng(seed)
     qpos, qvel, ctrl = [], [], []
     episode = 0
-    while len(qpos) < num_states:
-        ob, info = cpu_env.reset(seed=int(seed * 1000 + episode))
-        episode += 1
-        for block in rng.permutation(env._num_cubes):
-            oracle = CubePlanOracle(env=cpu_env, segment_dt=0.4, noise=0.1, noise_smoothing=0.5)
-            info = oracle_info(env, info, block, goal_xyz=np.append(rng.uniform(*env._target_sampling_bounds), 0.02),
-                               goal_yaw=rng.uniform(0, 2 * np.pi))
-            oracle.reset(ob, info)
-            t = 0
-            while not oracle.done and len(qpos) < num_states:
-                ob, _, _, _, step_info = cpu_env.step(oracle.select_action(ob, info))
-                info = {**info, **step_info}
-                t += 1
-                if t % steps_between == 0:
-                    qpos.append(env._data.qpos.copy())
-                    qvel.append(env._data.qvel.copy())
-                    ctrl.append(env._data.ctrl.copy())
+    global_state = np.random.get_state()
+    np.random.seed(seed)
+    try:
+        while len(qpos) < num_states:
+            ob, info = cpu_env.reset(seed=int(seed * 1000 + episode))
+            episode += 1
+            for block in rng.permutation(env._num_cubes):
+                oracle = CubePlanOracle(env=cpu_env, segment_dt=0.4, noise=0.1, noise_smoothing=0.5)
+                info = oracle_info(env, info, block, goal_yaw=rng.uniform(0, 2 * np.pi),
+                                   goal_xyz=np.append(rng.uniform(*env._target_sampling_bounds), 0.02))
+                oracle.reset(ob, info)
+                t = 0
+                while not oracle.done and len(qpos) < num_states:
+                    ob, _, _, _, step_info = cpu_env.step(oracle.select_action(ob, info))
+                    info = {**info, **step_info}
+                    t += 1
+                    if t % steps_between == 0:
+                        qpos.append(env._data.qpos.copy())
+                        qvel.append(env._data.qvel.copy())
+                        ctrl.append(env._data.ctrl.copy())
+    finally:
+        np.random.set_state(global_state)
     return np.stack(qpos), np.stack(qvel), np.stack(ctrl)
 
 
