@@ -13,13 +13,5 @@ REM=$(( END - ($(date +%s) - T0) ))
 timeout $(( REM < 330 ? REM : 330 )) python3 benchmarks/train_speed.py --parts cube-double --physics warp \
   --num-envs 256,1 --out $OUT > $OUT/train.log 2>&1
 echo "train rc=$? $(( $(date +%s) - T0 ))s"; grep -v "^Module " $OUT/train.log | tail -6 | cut -c1-500
-# Concurrent regions: independent kernels of one update run side by side.
-for LABEL in concurrent-region default; do
-  REM=$(( END - ($(date +%s) - T0) ))
-  [ $REM -lt 50 ] && break
-  FLAGS="--xla_gpu_triton_gemm_any=true"
-  [ $LABEL = concurrent-region ] && FLAGS="$FLAGS --xla_gpu_graph_enable_concurrent_region=true"
-  XLA_FLAGS="$FLAGS" timeout $REM python3 benchmarks/fql_speed_levers.py --label $LABEL --cases 1/256/4,8/256/4 \
-    --out $OUT/fql-levers.jsonl > $OUT/levers-$LABEL.log 2>&1
-  echo "levers $LABEL rc=$? $(( $(date +%s) - T0 ))s"; tail -c 300 $OUT/levers-$LABEL.log
-done
+source benchmarks/device/levers_ab.sh
+levers_ab 1/256/4,8/256/4
