@@ -55,14 +55,13 @@ class Run:
         self.config = dataclasses.replace(config, env_name=self.env_name)
         self.agent_config = configs.agent_config(config.agent, self.env_name, config.preset, agent_overrides)
         self._plan_runs(sweep or {})
-        if self.config.resume:  # a wrong --run-name is refused before the dataset is loaded, or generated for long
-            self._choose_dirs()
+        self._choose_dirs()  # before the dataset: a wrong --resume name is refused before a long load or generation
         self.env = make_env(self.config, len(self.run_seeds))
         dataset, self.dataset_path = load_for_env(self.env_name, self.env, self.config.dataset_path,
                                                   physics=self.config.physics)
         self.trainer = Trainer(self.config, get_agent(config.agent), self.agent_config, self.env, dataset)
-        if not self.config.resume:  # after the dataset, so a failed load leaves no empty run dirs behind
-            self._choose_dirs()
+        for d in self.run_dirs:  # after the dataset, so a failed load leaves no empty run dirs behind
+            d.mkdir(parents=True, exist_ok=True)
 
     def _plan_runs(self, sweep: dict[str, list[float]]) -> None:
         """One run per (sweep point, seed): its seed, its hyper-parameters and its directory label."""
@@ -81,6 +80,7 @@ class Run:
 
     # --- directories and records -------------------------------------------------------------------------------
     def _choose_dirs(self) -> None:
+        """The run's name and its directories' paths; `__init__` creates them once the dataset has loaded."""
         root = Path(self.config.exp_dir) / self.config.run_group / self.env_name
         ckpt_root = Path(self.config.checkpoint_dir) / self.config.run_group / self.env_name
         name, index = self.config.name, 1
@@ -95,8 +95,6 @@ class Run:
         self.name = name
         self.run_dirs = [root / f"{name}_{label}" for label in self.labels]
         self.checkpoint_dir = ckpt_root / name
-        for d in self.run_dirs:
-            d.mkdir(parents=True, exist_ok=True)
 
     def _flags(self) -> dict:
         return {"run": dataclasses.asdict(self.config), "agent": dataclasses.asdict(self.agent_config),
