@@ -81,11 +81,24 @@ def train(
     time_limit_s: Optional[float] = typer.Option(None, "--time-limit-s", help="checkpoint and stop after the chunk "
                                                  "that passes this wall time (then --resume)"),
     progress: bool = typer.Option(True, "--progress/--no-progress"),
+    distributed: bool = typer.Option(False, "--distributed", help="one program over several processes or hosts "
+                                     "(jax.distributed; SLURM, Open MPI and Cloud TPU are detected): run the same "
+                                     "command in each; process 0 writes the run directories"),
+    coordinator: Optional[str] = typer.Option(None, "--coordinator", help="--distributed on a manual cluster: "
+                                              "process 0's host:port (with --num-processes, --process-id)"),
+    num_processes: Optional[int] = typer.Option(None, "--num-processes", help="--distributed: processes in all"),
+    process_id: Optional[int] = typer.Option(None, "--process-id", help="--distributed: this one's, 0 to N-1"),
 ):
     """Run one experiment end to end: offline phase, online phase, evaluations, logs, plot, checkpoints.
 
     Comma-separated values of --alpha/--expectile/--inv_temp/--noise_scale, times --seeds, run as one vmapped
     program with one output directory per run (`mjx-o2o sweep` is the same command)."""
+    from mjx_o2o.distributed import initialize, is_main
+
+    if distributed:
+        initialize(coordinator, num_processes, process_id)  # before anything computes: the devices become global
+    elif (coordinator, num_processes, process_id) != (None, None, None):
+        raise typer.BadParameter("--coordinator, --num-processes and --process-id take effect with --distributed.")
     import configs
     from mjx_o2o.train.run import train as run_train
 
@@ -112,6 +125,8 @@ def train(
         wsrl_steps=wsrl_steps, dataset_path=dataset_path, exp_dir=exp_dir, checkpoint_dir=checkpoint_dir,
         resume=resume, progress=progress, time_limit_s=time_limit_s)
     outputs = run_train(config, agent_overrides, sweep)
+    if not is_main():
+        return
     for run_dir, row in zip(outputs.run_dirs, outputs.final_eval):
         typer.echo(f"{run_dir}: final success {float(row['eval/success_rate']):.3f}")
     if not outputs.final_eval:
@@ -195,7 +210,7 @@ def experts_train(
                                                  "that passes this wall time (then --resume)"),
     progress: bool = typer.Option(True, "--progress/--no-progress"),
 ):
-    """SAC on num_envs MJX envs inside jit: Orbax checkpoints, curve.csv and eval.json in <out>/<task>/."""
+    """SAC on num_envs MJX envs inside jit: Orbax checkpoints, curve.csv and summary.json in <out>/<task>/."""
     from mjx_o2o.experts import ExpertConfig, experts_dir, train_expert
 
     try:

@@ -6,10 +6,10 @@ with the replay buffer on the device. The agent is `agents.sacbc` with BC weight
 (OGBench's experts: SAC, 2 critics, min-Q, target entropy −|A|/2), i.e. SAC without the entropy term in the
 backup. Each chunk is a row of the learning curve (`curve.csv`).
 
-Output directory `<out>/<task>/`: `expert.json` (config), `curve.csv`, `eval.json` (deterministic policy),
-`policy/` (Orbax: the agent state, what `load_experts` and the navigate collector read) and `run/` (Orbax: the
-whole training state with replay buffer, for `--resume`, so a long training can span several time-limited
-calls).
+Output directory `<out>/<task>/`: `expert.json` (config), `curve.csv`, `summary.json` (written when finished,
+with the deterministic policy's evaluation), `policy/` (Orbax: the agent state, what `load_experts` and the
+navigate collector read) and `run/` (Orbax: the whole training state with replay buffer, for `--resume`, so a
+long training can span several time-limited calls).
 """
 
 from __future__ import annotations
@@ -201,6 +201,9 @@ def train_expert(config: ExpertConfig, out_dir: str | Path, resume: bool = False
         stored = json.loads(config_path.read_text())
         config = ExpertConfig(**{**stored, "hidden_dims": tuple(stored["hidden_dims"]),
                                  "total_steps": config.total_steps})
+        finished = _finished_summary(task_dir, config.total_steps)
+        if finished is not None:
+            return finished
     elif config_path.exists() and not overwrite:
         raise FileExistsError(f"{task_dir} already holds an expert; pass --resume to continue it, --overwrite to "
                               "replace it, or another --out.")
@@ -244,11 +247,22 @@ def train_expert(config: ExpertConfig, out_dir: str | Path, resume: bool = False
         _save(task_dir, run, config, obs_size, action_size)
     summary = {"task": config.task, "env_steps": int(run.env_steps), "updates": int(run.agent.step),
                "finished": int(run.env_steps) >= config.total_steps, "dir": str(task_dir)}
-    if summary["finished"] and config.eval_episodes > 0:
-        result = trainer.evaluate(run.agent, jax.random.PRNGKey(config.seed + 1), config.eval_episodes)
-        summary.update({k: float(v) for k, v in result.items()}, eval_episodes=config.eval_episodes)
-        (task_dir / "eval.json").write_text(json.dumps(summary, indent=2))
+    if summary["finished"]:
+        if config.eval_episodes > 0:
+            result = trainer.evaluate(run.agent, jax.random.PRNGKey(config.seed + 1), config.eval_episodes)
+            summary.update({k: float(v) for k, v in result.items()}, eval_episodes=config.eval_episodes)
+        (task_dir / "summary.json").write_text(json.dumps(summary, indent=2))
     return summary
+
+
+def _finished_summary(task_dir: Path, total_steps: int) -> dict | None:
+    """The stored summary of an expert already trained and evaluated to `total_steps`: resuming it has nothing
+    to do, so it should not compile the trainer and evaluate again."""
+    path = task_dir / "summary.json"
+    if not path.exists():
+        return None
+    summary = json.loads(path.read_text())
+    return summary if summary.get("env_steps", 0) >= total_steps else None
 
 
 def act_deterministic(agent: AgentState, obs: jax.Array) -> jax.Array:

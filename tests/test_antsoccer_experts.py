@@ -156,6 +156,14 @@ def test_tiny_expert_training_writes_checkpoint_curve_and_config(trained_walker)
         experts.train_expert(experts.ExpertConfig(task="walker", **TINY), out)
 
 
+def test_resuming_a_finished_expert_returns_its_summary_without_training(trained_walker, monkeypatch):
+    out, summary = trained_walker
+    monkeypatch.setattr(experts, "ExpertTrainer", lambda config: pytest.fail("a finished expert was rebuilt"))
+    resumed = experts.train_expert(experts.ExpertConfig(task="walker", total_steps=TINY_STEPS, **TINY), out,
+                                   resume=True, progress=False)
+    assert resumed == summary and resumed["finished"]
+
+
 def test_missing_experts_name_the_training_command(tmp_path, monkeypatch):
     monkeypatch.setenv(experts.EXPERTS_ENV_VAR, str(tmp_path))
     with pytest.raises(CheckpointError, match="mjx-o2o experts train --task walker"):
