@@ -24,7 +24,7 @@ if [ ! -f $MJX_O2O_DATA/cube-double-play-v0.manifest.json ]; then
   echo "data rc=$? $(( $(date +%s) - T0 ))s"; tail -c 600 "$OUT/data.log"
   cp $MJX_O2O_DATA/cube-double-play-v0.manifest.json "$OUT/"
 fi
-LEFT=$(( BUDGET - ($(date +%s) - T0) - 75 ))  # margin: dataset load before the clock, last chunk, save, copy
+LEFT=$(( BUDGET - ($(date +%s) - T0) - ${MARGIN:-75} ))  # margin: dataset load before the clock, last chunk, save, copy
 echo "training for at most ${LEFT}s"
 python3 -c "from mjx_o2o.cli import main; main()" train --env cube-double-play-singletask-task1-v0 --agent fql \
   --alpha 300 --seeds ${SEEDS:-0} --physics warp --num-envs ${NUM_ENVS:-250} --eval-episodes 50 --run-group full \
