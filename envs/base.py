@@ -20,6 +20,13 @@ from flax import struct
 from mujoco import mjx
 
 
+
+def put_model(mj_model: mujoco.MjModel) -> mjx.Model:
+    """`mjx.put_model` on this process's first device: MJX's default, `jax.devices()[0]`, is process 0's under
+    `jax.distributed`, which the other processes cannot read."""
+    return mjx.put_model(mj_model, device=jax.local_devices()[0])
+
+
 @struct.dataclass
 class State:
     """One environment's state. `metrics["success"]` is the task's success flag at this step."""

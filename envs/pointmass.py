@@ -14,7 +14,7 @@ import mujoco
 import numpy as np
 from mujoco import mjx
 
-from envs.base import Env, State, physics_steps
+from envs.base import Env, State, physics_steps, put_model
 
 _XML = """
 <mujoco model="pointmass">
@@ -56,7 +56,7 @@ class PointMassEnv(Env):
             raise ValueError(f"pointmass has tasks {sorted(TASKS)}, not {task_id}.")
         self.task_id = task_id
         self.mj_model = mujoco.MjModel.from_xml_string(_XML)
-        self.mjx_model = mjx.put_model(self.mj_model)
+        self.mjx_model = put_model(self.mj_model)
         low, high, goal = TASKS[task_id]
         self._start_low, self._start_high = jnp.asarray(low, jnp.float32), jnp.asarray(high, jnp.float32)
         self.goal = jnp.asarray(goal, jnp.float32)

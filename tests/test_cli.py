@@ -76,3 +76,32 @@ def test_help_keeps_the_install_extra():
     for command in (["train"], ["data", "generate"]):
         result = CliRunner().invoke(cli.app, [*command, "--help"], env={"COLUMNS": "400"})
         assert 'pip install "mujoco-mjx[warp]"' in result.output, result.output
+
+
+def test_distributed_joins_before_the_run(monkeypatch):
+    """`--distributed` hands the manual cluster's flags to `jax.distributed.initialize` before the run starts."""
+    calls = []
+    monkeypatch.setattr("jax.distributed.initialize", lambda **kwargs: calls.append(("initialize", kwargs)))
+
+    def fake_train(config, agent_overrides, sweep):
+        calls.append(("train", None))
+        raise SystemExit(0)
+
+    monkeypatch.setattr("mjx_o2o.train.run.train", fake_train)
+    result = CliRunner().invoke(cli.app, ["sweep", "--agent", "fql", "--env", "pointmass", "--distributed",
+                                          "--coordinator", "10.0.0.1:1234", "--num-processes", "2",
+                                          "--process-id", "1"])
+    assert result.exit_code == 0, result.output
+    assert calls == [("initialize", {"coordinator_address": "10.0.0.1:1234", "num_processes": 2, "process_id": 1}),
+                     ("train", None)]
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--coordinator", "10.0.0.1:1234", "--num-processes", "2", "--process-id", "0"], "with --distributed"),
+    (["--distributed", "--coordinator", "10.0.0.1:1234"], "go together"),
+])
+def test_cluster_flags_need_each_other(monkeypatch, args, message):
+    monkeypatch.setattr("jax.distributed.initialize", lambda **kwargs: pytest.fail("joined with bad flags"))
+    result = CliRunner().invoke(cli.app, ["train", "--agent", "fql", "--env", "pointmass", *args])
+    assert result.exit_code != 0
+    assert message in result.output + str(result.exception)

@@ -1,36 +1,92 @@
-"""A sweep (hyper-parameters × seeds) is one vmapped program with one directory per run, and sharding its run
-axis over several devices gives the same results as one device (up to float rounding: each device's
-matmuls see a smaller run batch, so XLA's CPU kernels round differently)."""
+"""A sweep (hyper-parameters × seeds) is one vmapped program with one directory per run. Sharding its run axis
+over several devices, or a single run's env axis, or running it as several `jax.distributed` processes, gives the
+same results as one device (up to float rounding: each device's matmuls see a smaller batch, so XLA's CPU
+kernels round differently)."""
 
 import os
+import socket
 import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 SCRIPT = Path(__file__).parent / "scripts" / "sweep_run.py"
+SWEEP_LABELS = ["alpha1_seed0", "alpha1_seed1", "alpha10_seed0", "alpha10_seed1"]
 
 
-def _run(tmp_path, devices: int):
-    env = dict(os.environ, XLA_FLAGS=f"--xla_force_host_platform_device_count={devices}", JAX_PLATFORMS="cpu",
-               PYTHONPATH=str(Path(__file__).parents[1]))
-    result = tmp_path / f"result{devices}.npz"
-    subprocess.run([sys.executable, str(SCRIPT), str(tmp_path / f"d{devices}"), str(result)], env=env, check=True,
-                   timeout=900)
-    return dict(np.load(result))
+def _env(devices: int) -> dict:
+    return dict(os.environ, XLA_FLAGS=f"--xla_force_host_platform_device_count={devices}", JAX_PLATFORMS="cpu",
+                PYTHONPATH=str(Path(__file__).parents[1]))
 
 
-def test_sharded_sweep_equals_single_device(tmp_path):
-    one, four = _run(tmp_path, 1), _run(tmp_path, 4)
-    assert int(one["sharded"]) == 1 and int(four["devices"]) == 4 and int(four["sharded"]) == 4
-    assert list(four["labels"]) == ["alpha1_seed0", "alpha1_seed1", "alpha10_seed0", "alpha10_seed1"]
-    for d in ("alpha1_seed0", "alpha10_seed1"):
-        assert (tmp_path / "d4" / "exp" / "default" / "pointmass-noisy-singletask-task1-v0" / f"fql_{d}" /
-                "eval.csv").exists()
+def _results(results_dir: Path) -> dict[str, dict]:
+    return {path.stem: dict(np.load(path)) for path in results_dir.glob("*.npz")}
+
+
+def _run(out_dir: Path, devices: int, cases: str) -> dict[str, dict]:
+    subprocess.run([sys.executable, str(SCRIPT), str(out_dir), str(out_dir / "results"), cases], env=_env(devices),
+                   check=True, timeout=900)
+    return _results(out_dir / "results")
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("localhost", 0))
+        return s.getsockname()[1]
+
+
+def _assert_same_training(one: dict, other: dict) -> None:
     params = [k for k in one if k.isdigit()]
+    assert params
     for key in params:  # per-device matmuls batch differently, so float rounding differs (~1e-5 after 1000 steps)
-        np.testing.assert_allclose(one[key], four[key], rtol=1e-3, atol=1e-4)
-    np.testing.assert_array_equal(one["success"], four["success"])
-    kernel = one[params[0]]
+        np.testing.assert_allclose(one[key], other[key], rtol=1e-3, atol=1e-4)
+    np.testing.assert_array_equal(one["success"], other["success"])
+
+
+@pytest.fixture(scope="module")
+def one_device(tmp_path_factory):
+    return _run(tmp_path_factory.mktemp("one"), 1, "sweep,single")
+
+
+@pytest.fixture(scope="module")
+def four_devices(tmp_path_factory):
+    out_dir = tmp_path_factory.mktemp("four")
+    return out_dir, _run(out_dir, 4, "sweep,single")
+
+
+def test_sweep_sharded_over_runs_equals_single_device(one_device, four_devices):
+    out_dir, four = four_devices
+    one, four = one_device["sweep"], four["sweep"]
+    assert int(one["sharded"]) == 1 and str(one["axis"]) == "None"
+    assert int(four["devices"]) == 4 and int(four["sharded"]) == 4 and str(four["axis"]) == "runs"
+    assert list(four["labels"]) == SWEEP_LABELS
+    for label in ("alpha1_seed0", "alpha10_seed1"):
+        assert (out_dir / "exp" / "sweep" / "pointmass-noisy-singletask-task1-v0" / f"fql_{label}" /
+                "eval.csv").exists()
+    _assert_same_training(one, four)
+    kernel = one["0"]
     assert not np.allclose(kernel[0], kernel[2])  # the two alphas really trained differently
+
+
+def test_one_run_sharded_over_envs_equals_single_device(one_device, four_devices):
+    one, four = one_device["single"], four_devices[1]["single"]
+    assert int(four["sharded"]) == 4 and str(four["axis"]) == "envs"
+    _assert_same_training(one, four)
+
+
+def test_two_processes_equal_one_process(one_device, tmp_path):
+    """2 `jax.distributed` processes on localhost, 2 CPU devices each: the 4 runs spread over both processes'
+    devices, and only process 0 writes the run directories."""
+    command = [sys.executable, str(SCRIPT), str(tmp_path), str(tmp_path / "results"), "sweep",
+               f"localhost:{_free_port()}", "2"]
+    processes = [subprocess.Popen(command + [str(i)], env=_env(2)) for i in range(2)]
+    assert [p.wait(timeout=900) for p in processes] == [0, 0]
+    two = _results(tmp_path / "results")["sweep"]
+    assert int(two["devices"]) == 4 and int(two["sharded"]) == 4 and str(two["axis"]) == "runs"
+    env_dir = tmp_path / "exp" / "sweep" / "pointmass-noisy-singletask-task1-v0"
+    run_dirs = sorted(p.name for p in env_dir.iterdir() if p.is_dir())
+    assert run_dirs == sorted(f"fql_{label}" for label in SWEEP_LABELS)
+    assert [p.name for p in (tmp_path / "ckpt" / "sweep" / "pointmass-noisy-singletask-task1-v0").iterdir()] == ["fql"]
+    _assert_same_training(one_device["sweep"], two)

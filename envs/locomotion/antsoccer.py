@@ -26,7 +26,7 @@ import mujoco
 import numpy as np
 from mujoco import mjx
 
-from envs.base import Env, State, physics_steps
+from envs.base import Env, State, physics_steps, put_model
 from envs.locomotion.mjx_fixes import install_plane_capsule_fix
 
 install_plane_capsule_fix()
@@ -145,7 +145,7 @@ class AntSoccerEnv(Env):
         self.goal_xy = jnp.asarray(cell_to_xy(goal_cell), jnp.float32)
         self.mj_model = mujoco.MjModel.from_xml_string(
             build_arena_xml(cell_to_xy(goal_cell), iterations, ls_iterations, max_contact_points, walls))
-        self.mjx_model = mjx.put_model(self.mj_model)
+        self.mjx_model = put_model(self.mj_model)
         self._qpos0 = jnp.asarray(self.mj_model.qpos0, jnp.float32)
 
     @property

@@ -14,7 +14,7 @@ import mujoco
 import numpy as np
 from mujoco import mjx
 
-from envs.base import Env, State, physics_steps
+from envs.base import Env, State, physics_steps, put_model
 from envs.manipspace import scene
 from envs.manipspace.diff_ik import ArmChain, quat_mul, quat_rotate
 
@@ -94,7 +94,7 @@ class CubeEnv(Env):
             raise ValueError(f"impl must be 'jax' or 'warp', not {impl!r}.")
         self.impl = impl
         if impl == "jax":
-            self.mjx_model = mjx.put_model(self.mj_model)
+            self.mjx_model = put_model(self.mj_model)
         else:
             self.warp_sizes = {"naconmax": warp_worlds * warp_nconmax, "njmax": warp_njmax}
             self.mjx_model = mjx.put_model(self.mj_model, impl="warp")

@@ -15,7 +15,7 @@ from tqdm.auto import tqdm
 
 import configs
 import envs
-from mjx_o2o import __version__
+from mjx_o2o import __version__, distributed
 from mjx_o2o.agents import get_agent
 from mjx_o2o.checkpoint import Checkpointer, CheckpointError
 from mjx_o2o.data.datasets import load_for_env
@@ -60,7 +60,8 @@ class Run:
         dataset, self.dataset_path = load_for_env(self.env_name, self.env, self.config.dataset_path,
                                                   physics=self.config.physics)
         self.trainer = Trainer(self.config, get_agent(config.agent), self.agent_config, self.env, dataset)
-        for d in self.run_dirs:  # after the dataset, so a failed load leaves no empty run dirs behind
+        self.writes_files = distributed.is_main()  # one process writes the run's files; all save checkpoints
+        for d in self.run_dirs if self.writes_files else ():  # after the dataset: a failed load leaves no empty dirs
             d.mkdir(parents=True, exist_ok=True)
 
     def _plan_runs(self, sweep: dict[str, list[float]]) -> None:
@@ -83,15 +84,17 @@ class Run:
         """The run's name and its directories' paths; `__init__` creates them once the dataset has loaded."""
         root = Path(self.config.exp_dir) / self.config.run_group / self.env_name
         ckpt_root = Path(self.config.checkpoint_dir) / self.config.run_group / self.env_name
-        name, index = self.config.name, 1
+        numbered = lambda index: self.config.name if index == 1 else f"{self.config.name}-{index}"
         taken = lambda n: (ckpt_root / n).exists() or any((root / f"{n}_{label}").exists() for label in self.labels)
+        index = 1
         if self.config.resume:
-            if not taken(name):
-                raise CheckpointError(f"--resume: no run named {name!r} in {root}; drop --resume to start it.")
+            if not taken(self.config.name):
+                raise CheckpointError(f"--resume: no run named {self.config.name!r} in {root}; drop --resume to "
+                                      "start it.")
         else:
-            while taken(name):
+            while taken(numbered(index)):
                 index += 1
-                name = f"{self.config.name}-{index}"
+        name = numbered(distributed.from_main(index))  # process 0's view of the directories names it everywhere
         self.name = name
         self.run_dirs = [root / f"{name}_{label}" for label in self.labels]
         self.checkpoint_dir = ckpt_root / name
@@ -121,7 +124,7 @@ class Run:
         after the chunk that passes `--time-limit-s` (checkpointed there, so `--resume` goes on from it)."""
         cfg, trainer = self.config, self.trainer
         checkpointer = Checkpointer(self.checkpoint_dir)
-        states = trainer.init_states(self.run_seeds, self.hparams)
+        states = trainer.shard(trainer.init_states(self.run_seeds, self.hparams))  # restored into these shardings
         bridged = False
         timing = {"compile_s": 0.0, "offline_s": 0.0, "online_s": 0.0, "eval_s": 0.0, "checkpoint_s": 0.0,
                   "host_s": 0.0, "total_s": 0.0, "sessions": 0}
@@ -131,11 +134,10 @@ class Run:
             bridged = meta["bridged"]
             timing.update(meta.get("timing", {}))  # the wall clock of the whole run, over all its sessions
         timing["sessions"] += 1
-        states = trainer.shard(states)
-        step = int(states.offline_step[0]) + int(states.online_step[0])
-        timing["devices"] = trainer.num_shards
+        step = sum(_steps(states))
+        timing["devices"], timing["sharded_axis"] = trainer.num_shards, trainer.shard_axis
         train_logs, eval_logs = self._open_logs(states, truncate_after=step if cfg.resume else None)
-        for d, seed, point in zip(self.run_dirs, self.run_seeds, self.run_points):
+        for d, seed, point in zip(self.run_dirs if self.writes_files else (), self.run_seeds, self.run_points):
             flags = self._flags()
             flags["seed"] = seed
             flags["agent"].update(point)
@@ -144,7 +146,8 @@ class Run:
         start = time.perf_counter()
         session = {k: timing[k] for k in timing if k.endswith("_s")}  # the sums before this session
         total = cfg.offline_steps + cfg.online_steps
-        bar = tqdm(total=total, initial=step, disable=not cfg.progress, unit="step", dynamic_ncols=True)
+        bar = tqdm(total=total, initial=step, disable=not (cfg.progress and self.writes_files), unit="step",
+                   dynamic_ncols=True)
         last_success = None
 
         def close_timing(finished: bool | None = None) -> None:
@@ -153,21 +156,22 @@ class Run:
             timing["total_s"] = session["total_s"] + elapsed
             timing["host_s"] = session["host_s"] + elapsed - sum(
                 timing[k] - session[k] for k in session if k not in ("host_s", "total_s"))
-            if finished is not None:
+            if finished is not None and self.writes_files:
                 for d in self.run_dirs:
                     write_json(d / "timing.json", {**timing, "finished": finished})
 
         def save(states, bridged, force: bool = False) -> bool:
             """Checkpoint; True when the run should stop here (`stop_after` reached, or `force`)."""
             t = time.perf_counter()
-            saved_step = int(states.offline_step[0]) + int(states.online_step[0])
+            saved_step = sum(_steps(states))
             close_timing()  # stored with the checkpoint, so a resumed run goes on summing its wall clock
             checkpointer.save(saved_step, states, {"flags": self._flags(), "bridged": bridged, "timing": timing})
             timing["checkpoint_s"] += time.perf_counter() - t
             return force or (stop_after is not None and saved_step >= stop_after)
 
         def out_of_time() -> bool:
-            return cfg.time_limit_s is not None and time.perf_counter() - start > cfg.time_limit_s
+            late = cfg.time_limit_s is not None and time.perf_counter() - start > cfg.time_limit_s
+            return distributed.from_main(late)  # process 0's clock decides, so every process stops at the same chunk
 
         def stopped() -> RunOutputs:
             bar.close()
@@ -178,18 +182,16 @@ class Run:
         def evaluate(states, phase):
             nonlocal last_success
             t = time.perf_counter()
-            offline, online = int(states.offline_step[0]), int(states.online_step[0])
-            keys = jax.vmap(lambda s: jax.random.fold_in(jax.random.PRNGKey(s), 10_000_019 + offline + online))(
-                np.asarray(self.run_seeds))
-            results = jax.device_get(trainer.evaluate(states.agent, keys))
+            offline, online = _steps(states)
+            eval_key = lambda seed: jax.random.fold_in(jax.random.PRNGKey(seed), 10_000_019 + offline + online)
+            keys = np.asarray(jax.vmap(eval_key)(np.asarray(self.run_seeds)))  # host values jit may place on any mesh
+            results = distributed.to_host(trainer.evaluate(states.agent, keys))
             timing["eval_s"] += time.perf_counter() - t
-            rows = []
-            for i, log in enumerate(eval_logs):
-                row = {"step": offline + online, "phase": phase, "offline_step": offline, "online_step": online,
-                       "wall_time": round(time.perf_counter() - start, 3),
-                       **{k: float(v[i]) for k, v in results.items()}}
+            rows = [{"step": offline + online, "phase": phase, "offline_step": offline, "online_step": online,
+                     "wall_time": round(time.perf_counter() - start, 3), **{k: float(v[i]) for k, v in results.items()}}
+                    for i in range(len(self.labels))]
+            for log, row in zip(eval_logs, rows):
                 log.write(row)
-                rows.append(row)
             last_success = float(np.mean(results["eval/success_rate"]))
             return rows
 
@@ -208,10 +210,10 @@ class Run:
             chunk = compiled_chunk(phase, fn, states)
             t = time.perf_counter()
             states, metrics = chunk(states, trainer.offline_buffer)
-            metrics = jax.device_get(metrics)
+            metrics = distributed.to_host(metrics)
             elapsed = time.perf_counter() - t
             timing[f"{'offline' if phase == 'offline' else 'online'}_s"] += elapsed
-            step = int(states.offline_step[0]) + int(states.online_step[0])
+            step = sum(_steps(states))
             self._check_finite(metrics, step - cfg.log_interval, checkpointer)
             self._log_train(train_logs, metrics, step, phase, cfg.log_interval / elapsed, start)
             bar.update(cfg.log_interval)
@@ -221,9 +223,9 @@ class Run:
         if step == 0:
             evaluate(states, "offline")
         final_rows = None
-        while int(states.offline_step[0]) < cfg.offline_steps:
+        while _steps(states)[0] < cfg.offline_steps:
             states = advance(states, "offline", trainer.offline_chunk)
-            step = int(states.offline_step[0])
+            step = _steps(states)[0]
             if step % cfg.eval_interval == 0 or step == cfg.offline_steps:
                 final_rows = evaluate(states, "offline")
             late = out_of_time()
@@ -236,12 +238,12 @@ class Run:
             if save(states, True):
                 return stopped()
 
-        while int(states.online_step[0]) < cfg.online_steps:
-            if int(states.online_step[0]) < cfg.wsrl_steps:
+        while _steps(states)[1] < cfg.online_steps:
+            if _steps(states)[1] < cfg.wsrl_steps:
                 states = advance(states, "warmup", trainer.warmup_chunk)
             else:
                 states = advance(states, "online", trainer.online_chunk)
-            online = int(states.online_step[0])
+            online = _steps(states)[1]
             if online % cfg.eval_interval == 0 or online == cfg.online_steps:
                 final_rows = evaluate(states, "online")
             done, late = online == cfg.online_steps, out_of_time()
@@ -252,17 +254,22 @@ class Run:
             final_rows = [log.rows()[-1] for log in eval_logs]
         checkpointer.close()
         close_timing(finished=True)
-        self._plot(eval_logs)
+        if self.writes_files:
+            self._plot(eval_logs)
         return RunOutputs(self.run_dirs, self.checkpoint_dir, final_rows, timing)
 
     # --- helpers -----------------------------------------------------------------------------------------------
     def _metric_names(self, states: RunState) -> list[str]:
-        batch = {k: v[: self.trainer.batch_size] for k, v in self.trainer.offline_buffer.data.items()}
-        one_agent = jax.tree.map(lambda x: x[0], states.agent)
+        batch = {k: jax.ShapeDtypeStruct((self.trainer.batch_size, *v.shape[1:]), v.dtype)
+                 for k, v in self.trainer.offline_buffer.data.items()}
+        one_agent = jax.tree.map(lambda x: jax.ShapeDtypeStruct(x.shape[1:], x.dtype), states.agent)
         shapes = jax.eval_shape(self.trainer.agent.update, one_agent, batch, jax.random.PRNGKey(0))[1]
         return sorted(shapes)
 
     def _open_logs(self, states: RunState, truncate_after: int | None):
+        """Each run's train and eval CSVs; none on the processes that do not write files."""
+        if not self.writes_files:
+            return [], []
         columns = ["step", "phase", "wall_time", "steps_per_s"] + self._metric_names(states) + [
             "online/episode_success", "online/episodes"]
         eval_columns = ["step", "phase", "offline_step", "online_step", "wall_time", "eval/success_rate",
@@ -304,6 +311,12 @@ class Run:
         if len(curves) > 1:
             plot_success(curves, self.config.offline_steps, self.run_dirs[0].parent / f"{self.name}_success.png",
                          f"{self.config.agent} on {self.env_name}")
+
+
+def _steps(states: RunState) -> tuple[int, int]:
+    """The offline and online step counters (every run's are the same)."""
+    offline, online = distributed.to_host((states.offline_step, states.online_step))
+    return int(offline[0]), int(online[0])
 
 
 def _jsonable(value):

@@ -15,6 +15,7 @@ from flax import struct
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from envs.base import Env, State, wrap_for_eval, wrap_for_training
+from mjx_o2o import distributed
 from mjx_o2o.agents.common import AgentState
 from mjx_o2o.data import buffer as replay
 from mjx_o2o.train.config import RunConfig
@@ -49,6 +50,13 @@ def offline_updates(agent: ModuleType, agent_state: AgentState, rng: jax.Array, 
     return jax.lax.scan(body, (agent_state, rng), None, length=num_updates, unroll=unroll)
 
 
+def _unsharded(reason: str) -> None:
+    """One device for a program that cannot shard; an error where several processes would each run it whole."""
+    if jax.process_count() > 1:
+        raise ValueError(f"--distributed over {jax.process_count()} processes: {reason}.")
+    print(f"[mjx_o2o] {reason}.", flush=True)
+
+
 class Trainer:
     """Builds and compiles the chunk functions for one config; `states` etc. carry a leading run axis."""
 
@@ -65,12 +73,13 @@ class Trainer:
             raise ValueError(f"--offline-data {self.num_retained} exceeds --replay-buffer-capacity "
                              f"{config.buffer_capacity}; raise the capacity.")
         self.batch_size = agent_config.batch_size
-        self.num_shards = 1  # devices the run axis is spread over (see `shard`)
+        self.shard_axis, self.num_shards = None, None  # the axis spread over devices and their count: `shard`
         batched = lambda f, **kw: jax.jit(jax.vmap(f, in_axes=(0, None)), **kw)
         self.offline_chunk = batched(self._offline_chunk)
         self.online_chunk = batched(lambda run, off: self._online_chunk(run, off, update=True))
         self.warmup_chunk = batched(lambda run, off: self._online_chunk(run, off, update=False))
         self.evaluate = jax.jit(jax.vmap(self._evaluate))
+        self._insert_transitions = jax.jit(jax.vmap(replay.insert))
 
     # --- state -----------------------------------------------------------------------------------------------
     def init_state(self, seed: jax.Array, hparams: dict | None = None) -> RunState:
@@ -89,34 +98,49 @@ class Trainer:
         return jax.jit(jax.vmap(self.init_state))(jnp.asarray(seeds, jnp.int32), hparams)
 
     def shard(self, states: RunState) -> RunState:
-        """Spread the run axis over all visible devices (the offline data is replicated); jit then partitions
-        every chunk by runs. With one device, or a run count the devices do not divide, nothing moves."""
-        devices = jax.devices()
-        num_runs = int(states.rng.shape[0])
-        self.num_shards = 1
-        if len(devices) == 1:
+        """Spread the runs over all visible devices, or else each run's envs (the rest replicated); jit then
+        partitions every chunk along that axis. The axis is chosen on the first call: see `_choose_shard_axis`."""
+        if self.num_shards is None:
+            self.shard_axis = self._choose_shard_axis(int(states.rng.shape[0]))
+            self.num_shards = jax.device_count() if self.shard_axis else 1
+        if self.shard_axis is None:
             return states
-        if num_runs % len(devices):
-            print(f"[mjx_o2o] {num_runs} runs do not split over {len(devices)} devices; running on one device. "
-                  "Use a multiple of the device count to shard.", flush=True)
-            return states
+        mesh = Mesh(np.asarray(jax.devices()), (self.shard_axis,))
+        replicated = NamedSharding(mesh, PartitionSpec())
+        self.offline_buffer = distributed.put(self.offline_buffer, replicated)
+        if self.shard_axis == "runs":
+            return distributed.put(states, NamedSharding(mesh, PartitionSpec("runs")))
+        env_state = distributed.put(states.env_state, NamedSharding(mesh, PartitionSpec(None, "envs")))
+        return distributed.put(states.replace(env_state=None), replicated).replace(env_state=env_state)
+
+    def _choose_shard_axis(self, num_runs: int) -> str | None:
+        """Runs when the device count divides them (all the work splits); else envs when it divides `num_envs`
+        (the env steps split, the agent updates repeat on every device); else none: one device."""
+        devices, num_envs = jax.device_count(), self.config.num_envs
+        if devices == 1:
+            return None
         if self.config.physics == "warp":
-            print("[mjx_o2o] --physics warp runs on one device: all runs' Warp worlds share one contact pool, "
-                  "which has no run axis to shard.", flush=True)
-            return states
-        mesh = Mesh(np.asarray(devices), ("runs",))
-        self.num_shards = len(devices)
-        self.offline_buffer = jax.device_put(self.offline_buffer, NamedSharding(mesh, PartitionSpec()))
-        return jax.device_put(states, NamedSharding(mesh, PartitionSpec("runs")))
+            return _unsharded("--physics warp runs on one device: all runs' Warp worlds share one contact pool, "
+                              "which cannot be split over devices")
+        if num_runs % devices == 0:
+            axis, why = "runs", f"{num_runs} runs"
+        elif num_envs % devices == 0:
+            axis, why = "envs", f"--num-envs {num_envs}; {num_runs} run(s) do not split over them"
+        else:
+            return _unsharded(f"neither the {num_runs} runs nor --num-envs {num_envs} split over {devices} "
+                              "devices; running on one device. Use a multiple of the device count for either to "
+                              "shard")
+        if distributed.is_main():
+            print(f"[mjx_o2o] sharding the {axis} axis over {devices} devices ({why}).", flush=True)
+        return axis
 
     def seed_online_buffer(self, states: RunState, seeds) -> RunState:
         """Copy `num_retained` offline transitions (from uniformly chosen whole episodes) into each online buffer."""
         if self.num_retained == 0:
             return states
-        buffers = [replay.insert(jax.tree.map(lambda x: x[i], states.buffer),
-                                 {k: jnp.asarray(v) for k, v in self._retained_transitions(seed).items()})
-                   for i, seed in enumerate(seeds)]
-        return states.replace(buffer=jax.tree.map(lambda *xs: jnp.stack(xs), *buffers))
+        retained = [self._retained_transitions(seed) for seed in seeds]
+        stacked = {k: np.stack([transitions[k] for transitions in retained]) for k in replay.TRANSITION_KEYS}
+        return states.replace(buffer=self._insert_transitions(states.buffer, stacked))
 
     def _retained_transitions(self, seed: int) -> dict[str, np.ndarray]:
         size = len(self.dataset["observations"])
