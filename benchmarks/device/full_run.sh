@@ -4,8 +4,9 @@
 # each later call (same warm machine) resumes it. The 1000 + 100 episodes run as one collector call.
 # Usage, from the repo root on the device:
 #   SEEDS=0 bash benchmarks/device/full_run.sh <seconds this call may take> [--resume]
-# Needs wheels + warp (benchmarks/device/setup.sh). Copies the logs, the manifest and the run dirs (one tar: $OUT
-# returns files at most two folders down) to $OUT. The machine can be taken back mid-call, losing what it held.
+# Needs wheels + warp (benchmarks/device/setup.sh). Copies the run dirs with the logs and the manifest (one tar: $OUT
+# returns files at most two folders down) to $OUT, and the run itself in pieces (run_carry.sh), so a machine taken
+# back mid-call loses only that call: a fresh machine resumes from the pieces (benchmarks/device.md).
 # A CPU dry run (warp-lang on PYTHONPATH; ~10 min, Warp's CPU backend steps ~10 envs/s): SETUP=/dev/null
 # NUM_ENVS=2 DATA_FLAGS="--num-episodes 4 --steps-per-episode 50" TRAIN_FLAGS="--preset test --offline-steps 500
 # --online-steps 500 --log-interval 500 --eval-interval 500 --save-interval 500 --eval-episodes 2".
@@ -14,24 +15,31 @@ BUDGET=${1:?seconds}
 RESUME=${2:-}
 T0=$(date +%s)
 source ${SETUP:-benchmarks/device/setup.sh}
+source benchmarks/device/run_carry.sh
 export MJX_O2O_DATA=${MJX_O2O_DATA:-/tmp/mjxdata}
 OUT=${OUT:-/tmp/out}
-mkdir -p "$OUT"
+CKPT=checkpoints/full/cube-double-play-singletask-task1-v0/fql-warp
+EXP=exp/full
+STEM=$MJX_O2O_DATA/cube-double-play-v0
+LOGS=$EXP/logs  # inside the run dirs' tar: $OUT returns 8 files at most, most of them the run's pieces
+mkdir -p "$OUT" $LOGS
 nvidia-smi --query-gpu=name,driver_version --format=csv,noheader
-if [ ! -f $MJX_O2O_DATA/cube-double-play-v0.manifest.json ]; then
+restore_run $CKPT
+if [ ! -f $STEM.manifest.json ]; then
   python3 -c "from mjx_o2o.cli import main; main()" data generate --env cube-double-play-v0 --backend mjx \
-    --physics warp --episodes-per-batch 1100 ${DATA_FLAGS:-} > "$OUT/data.log" 2>&1
-  echo "data rc=$? $(( $(date +%s) - T0 ))s"; tail -c 600 "$OUT/data.log"
-  cp $MJX_O2O_DATA/cube-double-play-v0.manifest.json "$OUT/"
+    --physics warp --episodes-per-batch 1100 ${DATA_FLAGS:-} > $LOGS/data.log 2>&1
+  echo "data rc=$? $(( $(date +%s) - T0 ))s"; tail -c 600 $LOGS/data.log
+  cp $STEM.manifest.json $LOGS/
+  check_dataset $EXP $STEM
 fi
 LEFT=$(( BUDGET - ($(date +%s) - T0) - ${MARGIN:-75} ))  # margin: dataset load before the clock, last chunk, save, copy
 echo "training for at most ${LEFT}s"
 python3 -c "from mjx_o2o.cli import main; main()" train --env cube-double-play-singletask-task1-v0 --agent fql \
   --alpha 300 --seeds ${SEEDS:-0} --physics warp --num-envs ${NUM_ENVS:-250} --eval-episodes 50 --run-group full \
   --run-name fql-warp --time-limit-s $LEFT --no-progress $RESUME ${TRAIN_FLAGS:-} \
-  > "$OUT/train${RESUME:+-resume}-$(date +%H%M%S).log" 2>&1
+  > $LOGS/train${RESUME:+-resume}-$(date +%H%M%S).log 2>&1
 echo "train rc=$? $(( $(date +%s) - T0 ))s"
-grep -v "^Module " "$OUT"/train*.log | tail -n 4 | cut -c1-400
-tail -n 3 exp/full/*/*/eval.csv | cut -c1-300
-tar czf "$OUT/exp-full.tgz" exp/full
-ls checkpoints/full/*/fql-warp 2>/dev/null | tail -3
+grep -v "^Module " $(ls -t $LOGS/train*.log | head -1) | tail -n 4 | cut -c1-400
+tail -n 3 $EXP/*/*/eval.csv | cut -c1-300
+tar czf "$OUT/exp-full.tgz" $EXP
+pack_run $CKPT $EXP $STEM "$OUT"

@@ -1,0 +1,50 @@
+# Sourced by full_run.sh: a run that outlives its machine. A device machine can be taken back mid-call, and with
+# it the run's checkpoints (sessions 6 and 7). So each call sends the run home: `pack_run` writes the newest
+# checkpoint step, the run dirs and the dataset's checksum as one tar in 15 MiB pieces ($OUT returns files of at
+# most 16 MiB), which `benchmarks/device/keep_run.sh` files into carry folders on the workstation. On a fresh
+# machine `stage_run` (a short call per carry folder) copies the carried pieces to /tmp/rstage, and
+# `restore_run` unpacks them before the run resumes; the dataset is regenerated from its seed, and
+# `check_dataset` says whether it came out identical (Warp's contact solve may not be bit-deterministic).
+RSTAGE=${RSTAGE:-/tmp/rstage}
+
+dataset_sha() {  # one checksum over every array of the train and val files, in key order
+  python3 - "$@" <<'PY'
+import hashlib, sys
+import numpy as np
+digest = hashlib.sha256()
+for path in sys.argv[1:]:
+    with np.load(path) as data:
+        for key in sorted(data.files):
+            digest.update(key.encode())
+            digest.update(np.ascontiguousarray(data[key]).tobytes())
+print(digest.hexdigest())
+PY
+}
+
+pack_run() {  # pack_run <checkpoint dir of the program> <exp dir> <dataset stem> <out dir>
+  local ckpt=$1 exp=$2 stem=$3 out=$4 step
+  step=$(ls "$ckpt" 2>/dev/null | grep -E '^[0-9]+$' | sort -n | tail -1)
+  if [ -z "$step" ]; then echo "pack_run: no checkpoint step in $ckpt"; return 1; fi
+  [ -f "$exp/dataset.sha256" ] || dataset_sha "$stem.npz" "$stem-val.npz" > "$exp/dataset.sha256"
+  tar cf - "$ckpt/$step" "$exp" | split -b 15M -d -a 2 - "$out/run.tar."
+  echo "packed step $step of $ckpt: $(du -ch "$out"/run.tar.* | tail -1 | cut -f1)," \
+    "$(ls "$out"/run.tar.* | wc -l) pieces"
+}
+
+stage_run() {  # in each staging call: copy this call's carried pieces to $RSTAGE
+  mkdir -p "$RSTAGE" && cp .gpu_carry/run/*/run.tar.* "$RSTAGE"/ && ls "$RSTAGE"
+}
+
+restore_run() {  # restore_run <checkpoint dir of the program>: unpack the staged pieces where the run left them
+  local ckpt=$1
+  if [ -d "$ckpt" ] || ! ls "$RSTAGE"/run.tar.* >/dev/null 2>&1; then return 0; fi
+  cat "$RSTAGE"/run.tar.* | tar xf - && echo "restored $(ls "$ckpt") of $ckpt from $RSTAGE"
+}
+
+check_dataset() {  # check_dataset <exp dir> <dataset stem>: the regenerated dataset against the packed checksum
+  local exp=$1 stem=$2 now
+  [ -f "$exp/dataset.sha256" ] || return 0
+  now=$(dataset_sha "$stem.npz" "$stem-val.npz")
+  if [ "$now" = "$(cat "$exp/dataset.sha256")" ]; then echo "dataset identical to the run's"; else
+    echo "dataset differs from the run's (regenerated: $now): the resumed run trains on the new one"; fi
+}
