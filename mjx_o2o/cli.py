@@ -9,6 +9,8 @@ from typing import Optional
 
 import typer
 
+from mjx_o2o import compile_cache
+
 app = typer.Typer(add_completion=False, no_args_is_help=False, pretty_exceptions_enable=False,
                   help="Offline-to-online RL on OGBench-style MJX tasks, end to end on one accelerator.")
 data_app = typer.Typer(add_completion=False, help="Generate OGBench-format datasets.")
@@ -124,6 +126,7 @@ def train(
         buffer_capacity=buffer_capacity, offline_data=offline_data, offline_ratio=offline_ratio,
         wsrl_steps=wsrl_steps, dataset_path=dataset_path, exp_dir=exp_dir, checkpoint_dir=checkpoint_dir,
         resume=resume, progress=progress, time_limit_s=time_limit_s)
+    compile_cache.enable(config.physics)
     outputs = run_train(config, agent_overrides, sweep)
     if not is_main():
         return
@@ -151,8 +154,9 @@ def eval_run(
     run: Optional[str] = typer.Option(None, "--run", help="run label (seed0, alpha0.3_seed1) in a checkpoint dir"),
 ):
     """Evaluate a trained policy again and append the result to the run dir's eval_ogbench.csv."""
-    from mjx_o2o.evaluate import evaluate_run
+    from mjx_o2o.evaluate import evaluate_run, locate_run
 
+    compile_cache.enable(locate_run(path, run).flags["run"].get("physics"))
     row = evaluate_run(path, sim=sim, episodes=episodes, workers=workers, step=step, deterministic=deterministic,
                        run_label=run)
     typer.echo(f"{sim} step {row['step']}: success {row['success_rate']:.3f}, return {row['episode_return']:.2f}, "
@@ -180,6 +184,7 @@ def data_generate(
     from mjx_o2o.data.datasets import data_dir
     from mjx_o2o.data.generate import generate_dataset
 
+    compile_cache.enable(physics)
     paths = generate_dataset(env, out or data_dir(), seed=seed, num_episodes=num_episodes,
                              steps_per_episode=steps_per_episode, overwrite=overwrite, backend=backend,
                              workers=workers, physics=physics, episodes_per_batch=episodes_per_batch)
@@ -213,6 +218,7 @@ def experts_train(
     """SAC on num_envs MJX envs inside jit: Orbax checkpoints, curve.csv and summary.json in <out>/<task>/."""
     from mjx_o2o.experts import ExpertConfig, experts_dir, train_expert
 
+    compile_cache.enable()
     try:
         dims = tuple(int(d) for d in hidden_dims.split(",") if d.strip())
     except ValueError:

@@ -13,6 +13,19 @@ def data_dir(tmp_path_factory):
     return path
 
 
+@pytest.fixture(scope="session", autouse=True)
+def compile_cache_dir(tmp_path_factory):
+    """One persistent compilation cache for the session's workers and subprocesses, in a temp dir: tests build
+    the same small programs many times (each Run compiles its own), and a program loaded from the cache is the
+    program compiled (-28 % wall time for three of test_train.py's tests with an empty cache at the start)."""
+    import jax
+
+    path = tmp_path_factory.getbasetemp().parent / "mjx_o2o_jax"
+    os.environ["MJX_O2O_COMPILE_CACHE"] = os.environ["JAX_COMPILATION_CACHE_DIR"] = str(path)
+    jax.config.update("jax_compilation_cache_dir", str(path))
+    return path
+
+
 @pytest.fixture(scope="session")
 def pointmass():
     import envs
