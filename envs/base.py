@@ -20,7 +20,6 @@ from flax import struct
 from mujoco import mjx
 
 
-
 def put_model(mj_model: mujoco.MjModel) -> mjx.Model:
     """`mjx.put_model` on this process's first device: MJX's default, `jax.devices()[0]`, is process 0's under
     `jax.distributed`, which the other processes cannot read."""

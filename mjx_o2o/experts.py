@@ -256,8 +256,8 @@ def train_expert(config: ExpertConfig, out_dir: str | Path, resume: bool = False
 
 
 def _finished_summary(task_dir: Path, total_steps: int) -> dict | None:
-    """The stored summary of an expert already trained and evaluated to `total_steps`: resuming it has nothing
-    to do, so it should not compile the trainer and evaluate again."""
+    """The stored summary of an expert already trained to `total_steps` (and evaluated, where it asked for
+    episodes): resuming it has nothing to do, so it should not compile the trainer and evaluate again."""
     path = task_dir / "summary.json"
     if not path.exists():
         return None

@@ -21,7 +21,7 @@ def compile_cache_dir(tmp_path_factory):
     import jax
 
     path = tmp_path_factory.getbasetemp().parent / "mjx_o2o_jax"
-    os.environ["MJX_O2O_COMPILE_CACHE"] = os.environ["JAX_COMPILATION_CACHE_DIR"] = str(path)
+    os.environ["JAX_COMPILATION_CACHE_DIR"] = str(path)  # subprocesses; the CLI's own cache defers to it
     jax.config.update("jax_compilation_cache_dir", str(path))
     return path
 
