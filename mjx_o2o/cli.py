@@ -156,9 +156,9 @@ def eval_run(
     """Evaluate a trained policy again and append the result to the run dir's eval_ogbench.csv."""
     from mjx_o2o.evaluate import evaluate_run, locate_run
 
-    compile_cache.enable(locate_run(path, run).flags["run"].get("physics"))
-    row = evaluate_run(path, sim=sim, episodes=episodes, workers=workers, step=step, deterministic=deterministic,
-                       run_label=run)
+    ref = locate_run(path, run)
+    compile_cache.enable(ref.flags["run"].get("physics"))
+    row = evaluate_run(ref, sim=sim, episodes=episodes, workers=workers, step=step, deterministic=deterministic)
     typer.echo(f"{sim} step {row['step']}: success {row['success_rate']:.3f}, return {row['episode_return']:.2f}, "
                f"length {row['episode_length']:.1f} over {row['episodes']} episodes -> {row['results_file']}")
 

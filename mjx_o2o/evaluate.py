@@ -241,17 +241,19 @@ def evaluate_ogbench(env_name: str, agent: str, agent_state, observation_size: i
 
 
 # --- the command -------------------------------------------------------------------------------------------------
-def evaluate_run(path: str | Path, sim: str = "mjx", episodes: int | None = None, workers: int | None = None,
+def evaluate_run(path: str | Path | RunRef, sim: str = "mjx", episodes: int | None = None, workers: int | None = None,
                  step: str | int = "latest", deterministic: bool | None = None, run_label: str | None = None,
                  max_steps: int | None = None) -> dict:
-    """Evaluate one run's checkpoint in `sim` and append the result row to its run dir's eval_ogbench.csv."""
+    """Evaluate one run's checkpoint in `sim` and append the result row to its run dir's eval_ogbench.csv.
+
+    `path` is a run or checkpoint dir, or a run `locate_run` has already found (the CLI reads its flags first)."""
     from mjx_o2o.logging import CsvLog
 
     if sim not in SIMS:
         raise EvalError(f"--sim {sim}: choose one of {', '.join(SIMS)}.")
     if episodes is not None and episodes <= 0:
         raise EvalError("--episodes must be positive.")
-    ref = locate_run(path, run_label)
+    ref = path if isinstance(path, RunRef) else locate_run(path, run_label)
     if sim == "ogbench":
         ogbench_env_name(ref.flags["run"]["env_name"])
     chosen_step = choose_step(ref.checkpoint_dir, step)
