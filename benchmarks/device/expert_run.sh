@@ -1,0 +1,25 @@
+#!/bin/bash
+# One antsoccer expert trained in one device call (no Warp: the arena runs on MJX's JAX backend, so no staging
+# call), with --time-limit-s keeping it inside the call. Returns to $OUT the expert without its replay-buffer
+# state (expert.json, curve.csv, summary.json, policy/: what the navigate collector loads) and the log.
+# Usage, from the repo root on the device (carry [".whl"]):
+#   TASK=walker STEPS=3000000 bash benchmarks/device/expert_run.sh <seconds this call may take>
+set -u
+BUDGET=${1:?seconds}
+T0=$(date +%s)
+source ${SETUP:-benchmarks/device/setup.sh}
+export MJX_O2O_EXPERTS=${MJX_O2O_EXPERTS:-/tmp/experts}
+OUT=${OUT:-/tmp/out}
+TASK=${TASK:-walker}
+mkdir -p "$OUT"
+nvidia-smi --query-gpu=name,driver_version --format=csv,noheader
+LEFT=$(( BUDGET - ($(date +%s) - T0) - ${MARGIN:-60} ))  # margin: the final evaluation, the save, the copy
+echo "training for at most ${LEFT}s"
+python3 -c "from mjx_o2o.cli import main; main()" experts train --task $TASK --steps ${STEPS:-3000000} \
+  --num-envs ${NUM_ENVS:-1024} --out $MJX_O2O_EXPERTS --time-limit-s $LEFT --no-progress ${FLAGS:-} \
+  > "$OUT/$TASK.log" 2>&1
+echo "experts rc=$? $(( $(date +%s) - T0 ))s"
+tail -n 2 "$OUT/$TASK.log" | cut -c1-600
+tail -n 4 $MJX_O2O_EXPERTS/$TASK/curve.csv | cut -c1-300
+tar czf "$OUT/expert-$TASK.tgz" -C $MJX_O2O_EXPERTS --exclude=$TASK/run $TASK
+ls -la "$OUT"
