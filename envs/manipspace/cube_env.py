@@ -8,6 +8,8 @@ builds): the 5-D relative end-effector action goes through damped-least-squares 
 
 from __future__ import annotations
 
+from typing import Callable
+
 import jax
 import jax.numpy as jnp
 import mujoco
@@ -224,18 +226,24 @@ class CubeEnv(Env):
 
     def reset(self, rng: jax.Array) -> State:
         """OGBench's task reset: random pinch pose solved by IK from home, cubes at the task start +-1 cm, yaw U."""
+        noise = lambda xy_rng: jax.random.uniform(xy_rng, (self.num_cubes, 2), minval=-CUBE_XY_NOISE,
+                                                  maxval=CUBE_XY_NOISE)
+        return self.reset_arm_and_cubes(rng, lambda xy_rng: jnp.asarray(self.init_xyzs).at[:, :2].add(noise(xy_rng)))
+
+    def reset_arm_and_cubes(self, rng: jax.Array, cube_xyz: Callable[[jax.Array], jax.Array]) -> State:
+        """The reset OGBench's task and data-collection modes share: a random pinch pose solved by IK from home,
+        the cubes at `cube_xyz(key)` (num_cubes x 3) with uniform yaws. One key split, so both stay reproducible."""
         rng, pos_rng, yaw_rng, xy_rng, cube_yaw_rng = jax.random.split(rng, 5)
         bounds = jnp.asarray(ARM_SAMPLING_BOUNDS, jnp.float32)
         pinch_pos = jax.random.uniform(pos_rng, (3,), minval=bounds[0], maxval=bounds[1])
         pinch_yaw = jax.random.uniform(yaw_rng, (), minval=-jnp.pi, maxval=jnp.pi)
         attach_pos, attach_quat = self._attach_target(pinch_pos, pinch_yaw)
         arm_qpos = self.arm_chain.solve(attach_pos, attach_quat, jnp.asarray(HOME_QPOS, jnp.float32))
-        cube_xyz = jnp.asarray(self.init_xyzs).at[:, :2].add(
-            jax.random.uniform(xy_rng, (self.num_cubes, 2), minval=-CUBE_XY_NOISE, maxval=CUBE_XY_NOISE))
+        xyz = cube_xyz(xy_rng)
         cube_quat = z_quat(jax.random.uniform(cube_yaw_rng, (self.num_cubes,), minval=0.0, maxval=2 * jnp.pi))
         qpos = jnp.asarray(self.mj_model.qpos0, jnp.float32).at[self.arm_qpos_ids].set(arm_qpos)
         for i, adr in enumerate(self.cube_qpos_ids):
-            qpos = qpos.at[adr:adr + 3].set(cube_xyz[i]).at[adr + 3:adr + 7].set(cube_quat[i])
+            qpos = qpos.at[adr:adr + 3].set(xyz[i]).at[adr + 3:adr + 7].set(cube_quat[i])
         return self.reset_to(rng, qpos, jnp.zeros(self.mj_model.nv, jnp.float32))
 
     def step(self, state: State, action: jax.Array) -> State:

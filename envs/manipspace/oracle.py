@@ -22,7 +22,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from envs.manipspace.cube_env import (ACTION_SCALE, ARM_SAMPLING_BOUNDS, GOAL_TOLERANCE, HOME_QPOS, CubeEnv,
+from envs.manipspace.cube_env import (ACTION_SCALE, ARM_SAMPLING_BOUNDS, GOAL_TOLERANCE, CubeEnv,
                                       yaw_of_quat, z_quat)
 
 CONTROL_DT = 0.05  # 25 substeps of 2 ms
@@ -112,19 +112,11 @@ def cube_yaws(env: CubeEnv, qpos: jax.Array) -> jax.Array:
 
 def play_reset(env: CubeEnv, rng: jax.Array):
     """OGBench's 'data_collection' reset: random pinch pose (IK from home), cubes uniform on the floor, yaw U."""
-    rng, pos_rng, yaw_rng, xy_rng, cube_yaw_rng = jax.random.split(rng, 5)
-    bounds = jnp.asarray(ARM_SAMPLING_BOUNDS, jnp.float32)
-    pinch_pos = jax.random.uniform(pos_rng, (3,), minval=bounds[0], maxval=bounds[1])
-    pinch_yaw = jax.random.uniform(yaw_rng, (), minval=-jnp.pi, maxval=jnp.pi)
-    attach_pos, attach_quat = env._attach_target(pinch_pos, pinch_yaw)
-    arm_qpos = env.arm_chain.solve(attach_pos, attach_quat, jnp.asarray(HOME_QPOS, jnp.float32))
-    xy = jax.random.uniform(xy_rng, (env.num_cubes, 2), minval=jnp.asarray(OBJECT_SAMPLING_BOUNDS[0], jnp.float32),
-                            maxval=jnp.asarray(OBJECT_SAMPLING_BOUNDS[1], jnp.float32))
-    quats = z_quat(jax.random.uniform(cube_yaw_rng, (env.num_cubes,), minval=0.0, maxval=2 * jnp.pi))
-    qpos = jnp.asarray(env.mj_model.qpos0, jnp.float32).at[env.arm_qpos_ids].set(arm_qpos)
-    for i, adr in enumerate(env.cube_qpos_ids):
-        qpos = qpos.at[adr:adr + 2].set(xy[i]).at[adr + 2].set(CUBE_REST_Z).at[adr + 3:adr + 7].set(quats[i])
-    return env.reset_to(rng, qpos, jnp.zeros(env.mj_model.nv, jnp.float32))
+    def floor_xyz(xy_rng: jax.Array) -> jax.Array:
+        xy = jax.random.uniform(xy_rng, (env.num_cubes, 2), minval=jnp.asarray(OBJECT_SAMPLING_BOUNDS[0], jnp.float32),
+                                maxval=jnp.asarray(OBJECT_SAMPLING_BOUNDS[1], jnp.float32))
+        return jnp.concatenate([xy, jnp.full((env.num_cubes, 1), CUBE_REST_Z, jnp.float32)], axis=1)
+    return env.reset_arm_and_cubes(rng, floor_xyz)
 
 
 def new_target(env: CubeEnv, rng: jax.Array, qpos: jax.Array, p_stack: jax.Array) -> tuple[jax.Array, jax.Array, jax.Array]:
