@@ -84,6 +84,23 @@ class Env(abc.ABC):
         return "mjx"
 
 
+class RawStateEnv(Env):
+    """An env whose action is the actuators' control and whose observation is qpos ‖ qvel (OGBench's locomotion
+    layout, the point-mass test env's too), the action held for `num_substeps` physics steps."""
+
+    num_substeps: int
+
+    def observe(self, data: mjx.Data) -> jax.Array:
+        return jnp.concatenate([data.qpos, data.qvel]).astype(jnp.float32)
+
+    def step(self, state: State, action: jax.Array) -> State:
+        reward, success = self.reward_and_success(state.data.qpos)  # 'pre' timing, as OGBench
+        data = state.data.replace(ctrl=jnp.clip(action, -1.0, 1.0))
+        data = physics_steps(self.mjx_model, data, self.num_substeps)
+        return state.replace(data=data, obs=self.observe(data), reward=reward, done=success,
+                             metrics={"success": success})
+
+
 class AutoResetWrapper(Wrapper):
     """Resets finished envs from a *fresh* sample of the reset distribution.
 

@@ -14,7 +14,7 @@ import mujoco
 import numpy as np
 from mujoco import mjx
 
-from envs.base import Env, State, physics_steps, put_model
+from envs.base import RawStateEnv, State, put_model
 
 _XML = """
 <mujoco model="pointmass">
@@ -47,7 +47,7 @@ GOAL_TOLERANCE = 0.1
 ARENA = 1.0  # waypoints of the collector lie in [-ARENA, ARENA]^2
 
 
-class PointMassEnv(Env):
+class PointMassEnv(RawStateEnv):
     episode_length = 100
     num_substeps = 5
 
@@ -73,28 +73,18 @@ class PointMassEnv(Env):
         success = (jnp.linalg.norm(qpos[..., :2] - self.goal, axis=-1) <= GOAL_TOLERANCE).astype(jnp.float32)
         return success - 1.0, success
 
-    def _observe(self, data: mjx.Data) -> jax.Array:
-        return jnp.concatenate([data.qpos, data.qvel]).astype(jnp.float32)
-
     def reset_to(self, rng: jax.Array, qpos: jax.Array, qvel: jax.Array) -> State:
         data = mjx.make_data(self.mjx_model).replace(qpos=jnp.asarray(qpos, jnp.float32),
                                                      qvel=jnp.asarray(qvel, jnp.float32))
         data = mjx.forward(self.mjx_model, data)
         reward, success = self.reward_and_success(data.qpos)
-        return State(data=data, obs=self._observe(data), reward=jnp.zeros(()), done=jnp.zeros(()),
+        return State(data=data, obs=self.observe(data), reward=jnp.zeros(()), done=jnp.zeros(()),
                      metrics={"success": success}, info={"rng": rng})
 
     def reset(self, rng: jax.Array) -> State:
         rng, pos_rng = jax.random.split(rng)
         qpos = jax.random.uniform(pos_rng, (2,), minval=self._start_low, maxval=self._start_high)
         return self.reset_to(rng, qpos, jnp.zeros(2))
-
-    def step(self, state: State, action: jax.Array) -> State:
-        reward, success = self.reward_and_success(state.data.qpos)  # 'pre' timing, as OGBench
-        data = state.data.replace(ctrl=jnp.clip(action, -1.0, 1.0))
-        data = physics_steps(self.mjx_model, data, self.num_substeps)
-        return state.replace(data=data, obs=self._observe(data), reward=reward, done=success,
-                             metrics={"success": success})
 
 
 def collect_dataset(env: PointMassEnv, rng: jax.Array, num_episodes: int, steps_per_episode: int,

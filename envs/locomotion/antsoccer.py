@@ -26,7 +26,7 @@ import mujoco
 import numpy as np
 from mujoco import mjx
 
-from envs.base import Env, State, physics_steps, put_model
+from envs.base import RawStateEnv, State, put_model
 from envs.locomotion.mjx_fixes import install_plane_capsule_fix
 
 install_plane_capsule_fix()
@@ -124,7 +124,7 @@ def build_arena_xml(goal_xy: tuple[float, float], iterations: int, ls_iterations
     return ET.tostring(root, encoding="unicode")
 
 
-class AntSoccerEnv(Env):
+class AntSoccerEnv(RawStateEnv):
     """Ant pushes a ball to a fixed goal in OGBench's 24 m × 24 m arena (one singletask task).
 
     `iterations` / `ls_iterations` cap MJX's Newton solver (OGBench's C env: 100 / 50; 4 / 8 is ~1e-4 off per
@@ -161,9 +161,6 @@ class AntSoccerEnv(Env):
         success = (distance <= GOAL_TOLERANCE).astype(jnp.float32)
         return success - 1.0, success
 
-    def _observe(self, data: mjx.Data) -> jax.Array:
-        return jnp.concatenate([data.qpos, data.qvel]).astype(jnp.float32)
-
     def reset_to(self, rng: jax.Array, qpos: jax.Array, qvel: jax.Array) -> State:
         qpos, qvel = jnp.asarray(qpos, jnp.float32), jnp.asarray(qvel, jnp.float32)
         if qpos.shape != self._qpos0.shape or qvel.shape != (self.mj_model.nv,):
@@ -187,13 +184,6 @@ class AntSoccerEnv(Env):
         ball_xy = self.ball_start_xy + jax.random.uniform(ball_rng, (2,), minval=-XY_NOISE, maxval=XY_NOISE)
         qpos = qpos.at[AGENT_XY].set(agent_xy).at[BALL_XY].set(ball_xy)
         return self.reset_to(rng, qpos, qvel)
-
-    def step(self, state: State, action: jax.Array) -> State:
-        reward, success = self.reward_and_success(state.data.qpos)  # 'pre' timing, as OGBench
-        data = state.data.replace(ctrl=jnp.clip(action, -1.0, 1.0))
-        data = physics_steps(self.mjx_model, data, self.num_substeps)
-        return state.replace(data=data, obs=self._observe(data), reward=reward, done=success,
-                             metrics={"success": success})
 
 
 def make_antsoccer_arena(task_id: int = 1, **kwargs) -> AntSoccerEnv:
