@@ -204,7 +204,10 @@ def train_expert(config: ExpertConfig, out_dir: str | Path, resume: bool = False
         finished = _finished_summary(task_dir, config.total_steps)
         if finished is not None:
             return finished
-    elif config_path.exists() and not overwrite:
+        if not _has_checkpoint(task_dir / "run"):
+            raise CheckpointError(f"nothing to resume in {task_dir}: its training stopped before its first "
+                                  "checkpoint; drop --resume to start it again.")
+    elif config_path.exists() and not overwrite and _has_checkpoint(task_dir / "run"):
         raise FileExistsError(f"{task_dir} already holds an expert; pass --resume to continue it, --overwrite to "
                               "replace it, or another --out.")
     task_dir.mkdir(parents=True, exist_ok=True)
@@ -253,6 +256,17 @@ def train_expert(config: ExpertConfig, out_dir: str | Path, resume: bool = False
             summary.update({k: float(v) for k, v in result.items()}, eval_episodes=config.eval_episodes)
         (task_dir / "summary.json").write_text(json.dumps(summary, indent=2))
     return summary
+
+
+def _has_checkpoint(directory: Path) -> bool:
+    """Whether a training got as far as its first save: a start that failed before it (say, a missing package)
+    leaves only expert.json, which holds nothing to keep, so starting again need not ask for --overwrite."""
+    if not directory.is_dir():
+        return False
+    checkpointer = Checkpointer(directory)
+    step = checkpointer.latest_step()
+    checkpointer.close()
+    return step is not None
 
 
 def _finished_summary(task_dir: Path, total_steps: int) -> dict | None:

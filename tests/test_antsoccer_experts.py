@@ -164,6 +164,21 @@ def test_resuming_a_finished_expert_returns_its_summary_without_training(trained
     assert resumed == summary and resumed["finished"]
 
 
+def test_a_start_that_failed_before_its_first_save_does_not_block_the_next(tmp_path, monkeypatch):
+    def no_ogbench(config):
+        raise ImportError("antsoccer needs the ogbench package")
+    monkeypatch.setattr(experts, "ExpertTrainer", no_ogbench)
+    config = experts.ExpertConfig(task="walker", total_steps=TINY_STEPS, **TINY)
+    with pytest.raises(ImportError):
+        experts.train_expert(config, tmp_path, progress=False)
+    assert (tmp_path / "walker" / "expert.json").exists()
+    monkeypatch.setattr(experts, "ExpertTrainer", lambda config: pytest.fail("restarted"))
+    with pytest.raises(pytest.fail.Exception, match="restarted"):  # no FileExistsError: it starts again
+        experts.train_expert(config, tmp_path, progress=False)
+    with pytest.raises(CheckpointError, match="before its first checkpoint"):
+        experts.train_expert(config, tmp_path, resume=True, progress=False)
+
+
 def test_missing_experts_name_the_training_command(tmp_path, monkeypatch):
     monkeypatch.setenv(experts.EXPERTS_ENV_VAR, str(tmp_path))
     with pytest.raises(CheckpointError, match="mjx-o2o experts train --task walker"):
