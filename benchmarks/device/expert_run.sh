@@ -2,12 +2,15 @@
 # One antsoccer expert trained in one device call (no Warp: the arena runs on MJX's JAX backend, so no staging
 # call), with --time-limit-s keeping it inside the call. Returns to $OUT the expert without its replay-buffer
 # state (expert.json, curve.csv, summary.json, policy/: what the navigate collector loads) and the log.
-# Usage, from the repo root on the device (carry [".whl"]):
-#   TASK=walker STEPS=3000000 bash benchmarks/device/expert_run.sh <seconds this call may take>
+# The arena's model is built from the ogbench package's ant.xml, so ogbench travels too (its CPU bundle).
+# Usage, from the repo root on the device (carry [".whl", ".gpu_carry/ogbench_cpu", ".gpu_carry/warp/opt"]):
+#   TASK=walker STEPS=1600000 NUM_ENVS=4096 FLAGS="--updates-per-iteration 128" \
+#     bash benchmarks/device/expert_run.sh <seconds this call may take>
 set -u
 BUDGET=${1:?seconds}
 T0=$(date +%s)
 source ${SETUP:-benchmarks/device/setup.sh}
+[ -n "${SETUP:-}" ] || source benchmarks/device/ogbench_cpu_setup.sh || exit 3
 export MJX_O2O_EXPERTS=${MJX_O2O_EXPERTS:-/tmp/experts}
 OUT=${OUT:-/tmp/out}
 TASK=${TASK:-walker}
