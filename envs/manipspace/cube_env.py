@@ -226,9 +226,10 @@ class CubeEnv(Env):
 
     def reset(self, rng: jax.Array) -> State:
         """OGBench's task reset: random pinch pose solved by IK from home, cubes at the task start +-1 cm, yaw U."""
-        noise = lambda xy_rng: jax.random.uniform(xy_rng, (self.num_cubes, 2), minval=-CUBE_XY_NOISE,
-                                                  maxval=CUBE_XY_NOISE)
-        return self.reset_arm_and_cubes(rng, lambda xy_rng: jnp.asarray(self.init_xyzs).at[:, :2].add(noise(xy_rng)))
+        def task_start_xyz(xy_rng: jax.Array) -> jax.Array:
+            noise = jax.random.uniform(xy_rng, (self.num_cubes, 2), minval=-CUBE_XY_NOISE, maxval=CUBE_XY_NOISE)
+            return jnp.asarray(self.init_xyzs).at[:, :2].add(noise)
+        return self.reset_arm_and_cubes(rng, task_start_xyz)
 
     def reset_arm_and_cubes(self, rng: jax.Array, cube_xyz: Callable[[jax.Array], jax.Array]) -> State:
         """The reset OGBench's task and data-collection modes share: a random pinch pose solved by IK from home,
