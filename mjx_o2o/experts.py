@@ -36,9 +36,11 @@ from mjx_o2o.data import buffer as replay
 
 EXPERTS_ENV_VAR = "MJX_O2O_EXPERTS"
 DEFAULT_EXPERTS_DIR = "checkpoints/experts"
-CURVE_COLUMNS = ("env_steps", "updates", "wall_s", "env_steps_per_s", "reward_per_step", "episodes",
-                 "success_rate", "goals_per_episode", "critic/loss", "critic/q_mean", "actor/entropy",
-                 "entropy/coef")
+UPDATE_COLUMNS = ("critic/loss", "critic/q_mean", "actor/entropy", "entropy/coef")
+# goals_per_1k_steps counts every goal reached in the chunk: with all envs started together, whole chunks can
+# pass without an episode ending, and the per-episode columns are then empty (0 over 0 episodes).
+CURVE_COLUMNS = ("env_steps", "updates", "wall_s", "env_steps_per_s", "reward_per_step", "goals_per_1k_steps",
+                 "episodes", "success_rate", "goals_per_episode") + UPDATE_COLUMNS
 
 
 @dataclasses.dataclass(frozen=True)
@@ -138,7 +140,8 @@ class ExpertTrainer:
         agent, update_metrics = jax.lax.cond(ready, self._updates, skip, run.agent, buffer, update_rng)
         done = next_state.done
         goals = next_state.info["episode_metrics"]["success"]
-        metrics = {"reward": next_state.reward.mean(), "episodes": done.sum(),
+        metrics = {"reward": next_state.reward.mean(), "goal_events": next_state.metrics["success"].sum(),
+                   "episodes": done.sum(),
                    "successes": (done * (goals > 0)).sum(), "goals": (done * goals).sum(),
                    "updated": ready.astype(jnp.float32), **update_metrics}
         run = run.replace(agent=agent, buffer=buffer, env_state=next_state, rng=rng,
@@ -171,9 +174,9 @@ def _curve_row(metrics: dict, env_steps: int, updates: int, wall_s: float, steps
     over_updates = lambda key: float((m[key] * m["updated"]).sum() / max(updated, 1.0))
     return {"env_steps": env_steps, "updates": updates, "wall_s": round(wall_s, 3),
             "env_steps_per_s": round(steps / max(wall_s, 1e-9), 1), "reward_per_step": float(m["reward"].mean()),
-            "episodes": int(episodes), "success_rate": float(m["successes"].sum() / max(episodes, 1.0)),
+            "goals_per_1k_steps": float(1000.0 * m["goal_events"].sum() / steps), "episodes": int(episodes), "success_rate": float(m["successes"].sum() / max(episodes, 1.0)),
             "goals_per_episode": float(m["goals"].sum() / max(episodes, 1.0)),
-            **{key: over_updates(key) for key in CURVE_COLUMNS[8:]}}
+            **{key: over_updates(key) for key in UPDATE_COLUMNS}}
 
 
 def _save(task_dir: Path, run: ExpertRun, config: ExpertConfig, obs_size: int, action_size: int) -> None:
@@ -250,11 +253,10 @@ def train_expert(config: ExpertConfig, out_dir: str | Path, resume: bool = False
         _save(task_dir, run, config, obs_size, action_size)
     summary = {"task": config.task, "env_steps": int(run.env_steps), "updates": int(run.agent.step),
                "finished": int(run.env_steps) >= config.total_steps, "dir": str(task_dir)}
-    if summary["finished"]:
-        if config.eval_episodes > 0:
-            result = trainer.evaluate(run.agent, jax.random.PRNGKey(config.seed + 1), config.eval_episodes)
-            summary.update({k: float(v) for k, v in result.items()}, eval_episodes=config.eval_episodes)
-        (task_dir / "summary.json").write_text(json.dumps(summary, indent=2))
+    if config.eval_episodes > 0:  # also on a time-limited stop: a call that cannot resume still learns its score
+        result = trainer.evaluate(run.agent, jax.random.PRNGKey(config.seed + 1), config.eval_episodes)
+        summary.update({k: float(v) for k, v in result.items()}, eval_episodes=config.eval_episodes)
+    (task_dir / "summary.json").write_text(json.dumps(summary, indent=2))
     return summary
 
 

@@ -147,6 +147,9 @@ def test_tiny_expert_training_writes_checkpoint_curve_and_config(trained_walker)
     assert [int(r["env_steps"]) for r in rows] == [128, 256]
     assert list(rows[0]) == list(experts.CURVE_COLUMNS)
     assert all(np.isfinite(float(r[c])) for r in rows for c in experts.CURVE_COLUMNS)
+    # every goal of an episode that ended in the chunk is one of the chunk's goal events
+    assert all(float(r["goals_per_1k_steps"]) * 128 / 1000 >= float(r["goals_per_episode"]) * int(r["episodes"])
+               for r in rows)
     assert json.loads((out / "walker" / "expert.json").read_text())["hidden_dims"] == [16, 16]
     agent = experts.load_expert(out, "walker")
     assert int(agent.step) == 48
