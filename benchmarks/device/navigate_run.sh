@@ -1,0 +1,37 @@
+#!/bin/bash
+# The navigate data and FQL on it in one device call (issue #5): the collector's statistics and throughput
+# (benchmarks/navigate_stats.py, 256 episodes), the 1000 x 1001 dataset (+ val) with `mjx-o2o data generate`,
+# then FQL (configs/fql.py: alpha 10, discount 0.995 on antsoccer) offline on it, $SEEDS as one program, for what
+# is left of the call (--time-limit-s; a later call on the same warm machine goes on with RESUME=--resume).
+# Usage, from the repo root on the device (carry [".whl", ".gpu_carry/ogbench_cpu/site.tar.xz",
+# ".gpu_carry/warp/opt", ".gpu_carry/experts"]: the experts as expert_run.sh returned them, unpacked):
+#   bash benchmarks/device/navigate_run.sh <seconds this call may take>
+set -u
+BUDGET=${1:?seconds}
+T0=$(date +%s)
+source ${SETUP:-benchmarks/device/setup.sh}
+[ -n "${SETUP:-}" ] || source benchmarks/device/ogbench_cpu_setup.sh || exit 3
+export MJX_O2O_EXPERTS=${MJX_O2O_EXPERTS:-$PWD/.gpu_carry/experts} MJX_O2O_DATA=${MJX_O2O_DATA:-/tmp/navdata}
+OUT=${OUT:-/tmp/out}
+EXP=exp/nav
+mkdir -p "$OUT" $EXP
+nvidia-smi --query-gpu=name,driver_version --format=csv,noheader
+if [ -z "${RESUME:-}" ]; then
+  python3 benchmarks/navigate_stats.py --episodes ${STAT_EPISODES:-256} --steps ${STAT_STEPS:-1001} --out "$OUT/navigate-stats.json" \
+    > $EXP/stats.log 2>&1
+  echo "stats rc=$? $(( $(date +%s) - T0 ))s"; tail -n 14 $EXP/stats.log
+  python3 -c "from mjx_o2o.cli import main; main()" data generate --env antsoccer-arena-navigate-v0 --backend mjx \
+    ${DATA_FLAGS:-} > $EXP/data.log 2>&1
+  echo "data rc=$? $(( $(date +%s) - T0 ))s"; tail -c 400 $EXP/data.log
+  cp $MJX_O2O_DATA/antsoccer-arena-navigate-v0.manifest.json "$OUT/" 2>/dev/null
+fi
+LEFT=$(( BUDGET - ($(date +%s) - T0) - ${MARGIN:-60} ))
+echo "training for at most ${LEFT}s"
+python3 -c "from mjx_o2o.cli import main; main()" train --agent fql --env antsoccer-arena-navigate-singletask-task1-v0 \
+  --seeds ${SEEDS:-0,1} --online-steps 0 --run-group nav --run-name fql --time-limit-s $LEFT --no-progress \
+  ${RESUME:-} ${TRAIN_FLAGS:-} > $EXP/train-$(date +%H%M%S).log 2>&1
+echo "train rc=$? $(( $(date +%s) - T0 ))s"
+grep -v "^Module " $(ls -t $EXP/train*.log | head -1) | tail -n 4 | cut -c1-400
+tail -n 3 $EXP/*/*/eval.csv 2>/dev/null | cut -c1-300
+tar czf "$OUT/exp-nav.tgz" $EXP
+ls -la "$OUT"
