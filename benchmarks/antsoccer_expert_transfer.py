@@ -29,22 +29,12 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from envs.locomotion.expert_tasks import TASKS  # noqa: E402
 from envs.locomotion.fidelity import make_cpu_env  # noqa: E402
-from mjx_o2o.experts import act_deterministic, load_expert  # noqa: E402
+from mjx_o2o.experts import act_deterministic, count_goals, load_expert  # noqa: E402
 
 
 def mjx_episodes(task, agent, starts, length: int) -> dict[str, np.ndarray]:
     """Goals reached per episode (until the ant is unhealthy) in MJX, from the given reset states."""
-    step = jax.vmap(task.step)
-
-    def body(carry, _):
-        state, finished, goals = carry
-        state = step(state, act_deterministic(agent, state.obs))
-        goals = goals + (1.0 - finished) * state.metrics["success"]
-        return (state, jnp.maximum(finished, state.done), goals), None
-
-    batch = starts.obs.shape[0]
-    run = jax.jit(lambda s: jax.lax.scan(body, (s, jnp.zeros(batch), jnp.zeros(batch)), None, length=length)[0])
-    _, finished, goals = run(starts)
+    _, finished, goals = jax.jit(lambda s: count_goals(jax.vmap(task.step), agent, s, length))(starts)
     return {"goals": np.asarray(goals), "fell": np.asarray(finished)}
 
 

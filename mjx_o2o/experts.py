@@ -154,17 +154,24 @@ class ExpertTrainer:
     def _evaluate(self, agent: AgentState, rng: jax.Array, episodes: int) -> dict[str, jax.Array]:
         """`episodes` deterministic episodes in parallel, each to its end; success = at least one goal reached."""
         env = wrap_for_eval(self.task)
-        state = env.reset(jax.random.split(rng, episodes))
-
-        def body(carry, _):
-            state, finished, goals = carry
-            state = env.step(state, sacbc.act(agent, state.obs, None, deterministic=True))
-            goals = goals + (1.0 - finished) * state.metrics["success"]
-            return (state, jnp.maximum(finished, state.done), goals), None
-
-        (_, _, goals), _ = jax.lax.scan(body, (state, jnp.zeros(episodes), jnp.zeros(episodes)), None,
-                                        length=self.task.episode_length)
+        _, _, goals = count_goals(env.step, agent, env.reset(jax.random.split(rng, episodes)),
+                                  self.task.episode_length)
         return {"success_rate": (goals > 0).mean(), "goals_per_episode": goals.mean()}
+
+
+def count_goals(step, agent: AgentState, state: State, length: int) -> tuple[State, jax.Array, jax.Array]:
+    """Run the expert deterministically for `length` steps of the batched `step` from `state`: the last state,
+    and per episode whether it ended (the ant fell) and the goals reached until then (each success draws a new
+    goal). Shared by the training's evaluation and the MJX side of the OGBench transfer check."""
+
+    def body(carry, _):
+        state, finished, goals = carry
+        state = step(state, act_deterministic(agent, state.obs))
+        goals = goals + (1.0 - finished) * state.metrics["success"]
+        return (state, jnp.maximum(finished, state.done), goals), None
+
+    batch = state.obs.shape[0]
+    return jax.lax.scan(body, (state, jnp.zeros(batch), jnp.zeros(batch)), None, length=length)[0]
 
 
 def _curve_row(metrics: dict, env_steps: int, updates: int, wall_s: float, steps: int) -> dict:
