@@ -3,18 +3,25 @@
 # (benchmarks/navigate_stats.py, 256 episodes), the 1000 x 1001 dataset (+ val) with `mjx-o2o data generate`,
 # then FQL (configs/fql.py: alpha 10, discount 0.995 on antsoccer) offline on it, $SEEDS as one program, for what
 # is left of the call (--time-limit-s; a later call on the same warm machine goes on with RESUME=--resume).
+# The experts come from $MJX_O2O_EXPERTS (default /tmp/experts, where device/expert_run.sh trains them, so an
+# expert trained by the call before on the same warm machine counts) and from a carried .gpu_carry/experts/
+# (expert_run.sh's expert-<task>.tgz unpacked there on the workstation).
 # Usage, from the repo root on the device (carry [".whl", ".gpu_carry/ogbench_cpu/site.tar.xz",
-# ".gpu_carry/warp/opt", ".gpu_carry/experts"]: the experts as expert_run.sh returned them, unpacked):
+# ".gpu_carry/warp/opt", ".gpu_carry/experts"]):
 #   bash benchmarks/device/navigate_run.sh <seconds this call may take>
 set -u
 BUDGET=${1:?seconds}
 T0=$(date +%s)
 source ${SETUP:-benchmarks/device/setup.sh}
 [ -n "${SETUP:-}" ] || source benchmarks/device/ogbench_cpu_setup.sh || exit 3
-export MJX_O2O_EXPERTS=${MJX_O2O_EXPERTS:-$PWD/.gpu_carry/experts} MJX_O2O_DATA=${MJX_O2O_DATA:-/tmp/navdata}
+export MJX_O2O_EXPERTS=${MJX_O2O_EXPERTS:-/tmp/experts} MJX_O2O_DATA=${MJX_O2O_DATA:-/tmp/navdata}
 OUT=${OUT:-/tmp/out}
 EXP=exp/nav
-mkdir -p "$OUT" $EXP
+mkdir -p "$OUT" $EXP $MJX_O2O_EXPERTS
+for carried in .gpu_carry/experts/*/; do  # carried experts join those an earlier call trained on this machine
+  [ -d "$carried" ] && [ ! -d "$MJX_O2O_EXPERTS/$(basename $carried)" ] && cp -r "$carried" "$MJX_O2O_EXPERTS/"
+done
+ls $MJX_O2O_EXPERTS
 nvidia-smi --query-gpu=name,driver_version --format=csv,noheader
 if [ -z "${RESUME:-}" ]; then
   python3 benchmarks/navigate_stats.py --episodes ${STAT_EPISODES:-256} --steps ${STAT_STEPS:-1001} --out "$OUT/navigate-stats.json" \
