@@ -21,7 +21,24 @@ echo "training for at most ${LEFT}s"
 python3 -c "from mjx_o2o.cli import main; main()" experts train --task $TASK --steps ${STEPS:-3000000} \
   --num-envs ${NUM_ENVS:-1024} --out $MJX_O2O_EXPERTS --time-limit-s $LEFT --no-progress ${FLAGS:-} \
   > "$OUT/$TASK.log" 2>&1
-echo "experts rc=$? $(( $(date +%s) - T0 ))s"
+RC=$?
+echo "experts rc=$RC $(( $(date +%s) - T0 ))s"
+# the run's provenance, written here so that no result file is assembled by hand
+python3 - "$MJX_O2O_EXPERTS/$TASK/run.json" "$RC" "$(( $(date +%s) - T0 ))" "$BUDGET" <<'PY'
+import json, subprocess, sys, datetime, platform
+import jax, mujoco
+path, rc, wall, budget = sys.argv[1:]
+try:
+    card = subprocess.run(["nvidia-smi", "--query-gpu=name,driver_version", "--format=csv,noheader"],
+                          capture_output=True, text=True).stdout.strip().split(", ")
+except FileNotFoundError:
+    card = [jax.devices()[0].device_kind, "no nvidia-smi"]
+env = {k: subprocess.os.environ.get(k, "") for k in ("TASK", "STEPS", "NUM_ENVS", "FLAGS", "MARGIN")}
+json.dump({"date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+           "card": card[0], "driver": card[-1], "jax": jax.__version__, "mujoco": mujoco.__version__,
+           "python": platform.python_version(), "command": f"bash benchmarks/device/expert_run.sh {budget}",
+           "environment": env, "exit_code": int(rc), "script_wall_s": int(wall)}, open(path, "w"), indent=1)
+PY
 tail -n 2 "$OUT/$TASK.log" | cut -c1-600
 tail -n 4 $MJX_O2O_EXPERTS/$TASK/curve.csv | cut -c1-300
 tar czf "$OUT/expert-$TASK.tgz" -C $MJX_O2O_EXPERTS --exclude=$TASK/run $TASK
