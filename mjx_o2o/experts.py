@@ -6,10 +6,11 @@ with the replay buffer on the device. The agent is `agents.sacbc` with BC weight
 (OGBench's experts: SAC, 2 critics, min-Q, target entropy −|A|/2), i.e. SAC without the entropy term in the
 backup. Each chunk is a row of the learning curve (`curve.csv`).
 
-Output directory `<out>/<task>/`: `expert.json` (config), `curve.csv`, `summary.json` (written when finished,
+Output directory `<out>/<task>/`: `expert.json` (config), `curve.csv`, `summary.json` (written at every stop,
 with the deterministic policy's evaluation), `policy/` (Orbax: the agent state, what `load_experts` and the
-navigate collector read) and `run/` (Orbax: the whole training state with replay buffer, for `--resume`, so a
-long training can span several time-limited calls).
+navigate collector read), `actor.npz` (the acting network alone, ~0.3 MB: small enough to keep in git, so a
+dataset can be collected in another session than the one that trained its experts) and `run/` (Orbax: the
+whole training state with replay buffer, for `--resume`, so a long training can span several time-limited calls).
 """
 
 from __future__ import annotations
@@ -20,11 +21,13 @@ import json
 import math
 import os
 import time
+import zipfile
 from pathlib import Path
+
 import jax
 import jax.numpy as jnp
 import numpy as np
-from flax import struct
+from flax import struct, traverse_util
 from tqdm.auto import tqdm
 
 from envs.base import State, wrap_for_eval, wrap_for_training
@@ -36,6 +39,7 @@ from mjx_o2o.data import buffer as replay
 
 EXPERTS_ENV_VAR = "MJX_O2O_EXPERTS"
 DEFAULT_EXPERTS_DIR = "checkpoints/experts"
+ACTOR_FILE = "actor.npz"
 UPDATE_COLUMNS = ("critic/loss", "critic/q_mean", "actor/entropy", "entropy/coef")
 # goals_per_1k_steps counts every goal reached in the chunk: with all envs started together, whole chunks can
 # pass without an episode ending, and the per-episode columns are then empty (0 over 0 episodes).
@@ -194,6 +198,10 @@ def _save(task_dir: Path, run: ExpertRun, config: ExpertConfig, obs_size: int, a
         checkpointer = Checkpointer(task_dir / name, max_to_keep=1)
         checkpointer.save(step, tree, meta)
         checkpointer.close()
+    actor = traverse_util.flatten_dict(jax.device_get(run.agent.params["actor"]), sep="/")
+    tmp = task_dir / f".actor.{os.getpid()}.tmp.npz"
+    np.savez(tmp, **actor)
+    tmp.replace(task_dir / ACTOR_FILE)
 
 
 def train_expert(config: ExpertConfig, out_dir: str | Path, resume: bool = False, overwrite: bool = False,
@@ -299,22 +307,47 @@ def experts_dir(directory: str | Path | None = None) -> Path:
 
 
 def load_expert(directory: str | Path | None, task: str) -> AgentState:
-    """The trained `task` expert's agent state under `directory` (see `experts_dir`)."""
+    """The trained `task` expert's agent state under `directory` (see `experts_dir`): from its `policy/`
+    checkpoint, or, where only `expert.json` and `actor.npz` were kept, an acting-only state (`_load_actor`)."""
     root = experts_dir(directory)
     task_dir = root / task
     fix = (f"train it with `mjx-o2o experts train --task {task} --out {root}` (or set ${EXPERTS_ENV_VAR} to "
            "the directory holding walker/ and dribbler/).")
-    if not (task_dir / "expert.json").exists() or not (task_dir / "policy").is_dir():
+    has_policy = (task_dir / "policy").is_dir()
+    if not (task_dir / "expert.json").exists() or not (has_policy or (task_dir / ACTOR_FILE).exists()):
         raise CheckpointError(f"no {task} expert in {task_dir}; {fix}")
-    checkpointer = Checkpointer(task_dir / "policy")
-    if checkpointer.latest_step() is None:
-        raise CheckpointError(f"no {task} expert checkpoint in {task_dir / 'policy'}; {fix}")
     stored = json.loads((task_dir / "expert.json").read_text())
     config = ExpertConfig(**{**stored, "hidden_dims": tuple(stored["hidden_dims"])})
     like = sacbc.init(jax.random.PRNGKey(0), TASKS[task].observation_size_, ACTION_SIZE, sac_config(config))
+    if not has_policy:
+        return like.replace(params={**like.params, "actor": _load_actor(task_dir / ACTOR_FILE, like.params["actor"])})
+    checkpointer = Checkpointer(task_dir / "policy")
+    if checkpointer.latest_step() is None:
+        raise CheckpointError(f"no {task} expert checkpoint in {task_dir / 'policy'}; {fix}")
     agent, _ = checkpointer.restore(like)
     checkpointer.close()
     return agent
+
+
+def _load_actor(path: Path, like: dict) -> dict:
+    """The actor parameters of an `actor.npz`, checked against the network `expert.json` describes (`like`).
+
+    An expert loaded this way can act (all the navigate collector and the transfer check do); its critics and
+    optimiser state are a fresh initialisation, so it cannot be trained further."""
+    expected = traverse_util.flatten_dict(like, sep="/")
+    try:
+        with np.load(path) as stored:
+            arrays = {key: stored[key] for key in stored.files}
+    except (OSError, ValueError, zipfile.BadZipFile) as error:
+        raise CheckpointError(f"{path} is not a readable actor file ({error}); copy it again from the run that "
+                              "trained it, or retrain the expert.") from error
+    shapes = lambda tree: {key: tuple(np.shape(value)) for key, value in tree.items()}
+    if shapes(arrays) != shapes(expected):
+        raise CheckpointError(f"{path} holds a network of other sizes than {path.parent / 'expert.json'} describes "
+                              f"({shapes(arrays)} vs {shapes(expected)}); keep each actor.npz with its own "
+                              "expert.json.")
+    return traverse_util.unflatten_dict({key: jnp.asarray(value, expected[key].dtype)
+                                         for key, value in arrays.items()}, sep="/")
 
 
 def load_experts(directory: str | Path | None = None) -> dict[str, tuple]:

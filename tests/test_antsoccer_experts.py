@@ -6,6 +6,7 @@ is pure functions on constructed states.
 
 import csv
 import json
+import shutil
 
 import jax
 import jax.numpy as jnp
@@ -157,6 +158,26 @@ def test_tiny_expert_training_writes_checkpoint_curve_and_config(trained_walker)
     assert action.shape == (8,) and bool(jnp.all(jnp.abs(action) <= 1.0))
     with pytest.raises(FileExistsError, match="--resume"):
         experts.train_expert(experts.ExpertConfig(task="walker", **TINY), out)
+
+
+def test_an_expert_kept_as_its_actor_file_acts_as_the_full_checkpoint(trained_walker, tmp_path):
+    out, _ = trained_walker
+    kept = tmp_path / "walker"
+    kept.mkdir()
+    for name in ("expert.json", experts.ACTOR_FILE):
+        shutil.copy(out / "walker" / name, kept / name)
+    obs = jax.random.normal(jax.random.PRNGKey(1), (5, tasks.WALKER_OBS_SIZE))
+    full, light = experts.load_expert(out, "walker"), experts.load_expert(tmp_path, "walker")
+    assert (kept / experts.ACTOR_FILE).stat().st_size < 10_000  # 16-unit nets here; ~0.3 MB at 256 units
+    np.testing.assert_array_equal(experts.act_deterministic(full, obs), experts.act_deterministic(light, obs))
+    stored = json.loads((kept / "expert.json").read_text())
+    (kept / "expert.json").write_text(json.dumps({**stored, "hidden_dims": [32, 32]}))
+    with pytest.raises(CheckpointError, match="other sizes"):
+        experts.load_expert(tmp_path, "walker")
+    (kept / "expert.json").write_text(json.dumps(stored))
+    (kept / experts.ACTOR_FILE).write_bytes(b"not a zip")
+    with pytest.raises(CheckpointError, match="not a readable actor file"):
+        experts.load_expert(tmp_path, "walker")
 
 
 def test_resuming_a_finished_expert_returns_its_summary_without_training(trained_walker, monkeypatch):

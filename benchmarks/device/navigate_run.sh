@@ -4,8 +4,9 @@
 # then FQL (configs/fql.py: alpha 10, discount 0.995 on antsoccer) offline on it, $SEEDS as one program, for what
 # is left of the call (--time-limit-s; a later call on the same warm machine goes on with RESUME=--resume).
 # The experts come from $MJX_O2O_EXPERTS (default /tmp/experts, where device/expert_run.sh trains them, so an
-# expert trained by the call before on the same warm machine counts) and from a carried .gpu_carry/experts/
-# (expert_run.sh's expert-<task>.tgz unpacked there on the workstation).
+# expert trained by the call before on the same warm machine counts), from a carried .gpu_carry/experts/
+# (expert_run.sh's expert-<task>.tgz unpacked there on the workstation), or from git:
+# benchmarks/results/antsoccer-experts/<task>/{expert.json, actor.npz} (~0.3 MB each, so they travel anywhere).
 # Usage, from the repo root on the device (carry [".whl", ".gpu_carry/ogbench_cpu/site.tar.xz",
 # ".gpu_carry/warp/opt", ".gpu_carry/experts"]):
 #   bash benchmarks/device/navigate_run.sh <seconds this call may take>
@@ -18,8 +19,9 @@ export MJX_O2O_EXPERTS=${MJX_O2O_EXPERTS:-/tmp/experts} MJX_O2O_DATA=${MJX_O2O_D
 OUT=${OUT:-/tmp/out}
 EXP=exp/nav
 mkdir -p "$OUT" $EXP $MJX_O2O_EXPERTS
-for carried in .gpu_carry/experts/*/; do  # carried experts join those an earlier call trained on this machine
-  [ -d "$carried" ] && [ ! -d "$MJX_O2O_EXPERTS/$(basename $carried)" ] && cp -r "$carried" "$MJX_O2O_EXPERTS/"
+# experts trained by an earlier call on this machine first, then carried ones, then those kept in git
+for kept in .gpu_carry/experts/*/ benchmarks/results/antsoccer-experts/*/; do
+  [ -d "$kept" ] && [ ! -d "$MJX_O2O_EXPERTS/$(basename $kept)" ] && cp -r "$kept" "$MJX_O2O_EXPERTS/"
 done
 ls $MJX_O2O_EXPERTS
 nvidia-smi --query-gpu=name,driver_version --format=csv,noheader
