@@ -74,7 +74,8 @@ def summary(result: dict[str, np.ndarray]) -> dict:
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--experts", type=Path, required=True, help="directory holding <task>/policy")
+    parser.add_argument("--experts", type=Path, required=True,
+                        help="directory holding <task>/expert.json with policy/ or actor.npz")
     parser.add_argument("--task", choices=sorted(TASKS), default="walker")
     parser.add_argument("--episodes", type=int, default=16)
     parser.add_argument("--seed", type=int, default=0)
