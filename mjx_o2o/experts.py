@@ -293,7 +293,8 @@ def _finished_summary(task_dir: Path, total_steps: int) -> dict | None:
     if not path.exists():
         return None
     summary = json.loads(path.read_text())
-    return summary if summary.get("env_steps", 0) >= total_steps else None
+    # a time-limited stop wrote it with finished = false; a --steps it already reached finishes it
+    return {**summary, "finished": True} if summary.get("env_steps", 0) >= total_steps else None
 
 
 def act_deterministic(agent: AgentState, obs: jax.Array) -> jax.Array:

@@ -5,6 +5,7 @@ is pure functions on constructed states.
 """
 
 import csv
+import dataclasses
 import json
 import shutil
 
@@ -186,6 +187,18 @@ def test_resuming_a_finished_expert_returns_its_summary_without_training(trained
     resumed = experts.train_expert(experts.ExpertConfig(task="walker", total_steps=TINY_STEPS, **TINY), out,
                                    resume=True, progress=False)
     assert resumed == summary and resumed["finished"]
+
+
+def test_a_time_limited_stop_is_evaluated_and_a_reached_step_count_finishes_it(tmp_path, monkeypatch):
+    config = experts.ExpertConfig(task="walker", total_steps=TINY_STEPS, **{**TINY, "eval_episodes": 2})
+    stopped = experts.train_expert(config, tmp_path, time_limit_s=0.0, progress=False)
+    assert not stopped["finished"] and stopped["env_steps"] == config.steps_per_chunk
+    assert stopped["eval_episodes"] == config.eval_episodes and 0.0 <= stopped["success_rate"] <= 1.0
+    assert json.loads((tmp_path / "walker" / "summary.json").read_text()) == stopped
+    monkeypatch.setattr(experts, "ExpertTrainer", lambda config: pytest.fail("a reached step count was rebuilt"))
+    reached = experts.train_expert(dataclasses.replace(config, total_steps=stopped["env_steps"]), tmp_path,
+                                   resume=True, progress=False)
+    assert reached == {**stopped, "finished": True}
 
 
 def test_a_start_that_failed_before_its_first_save_does_not_block_the_next(tmp_path, monkeypatch):
