@@ -185,7 +185,8 @@ def _curve_row(metrics: dict, env_steps: int, updates: int, wall_s: float, steps
     over_updates = lambda key: float((m[key] * m["updated"]).sum() / max(updated, 1.0))
     return {"env_steps": env_steps, "updates": updates, "wall_s": round(wall_s, 3),
             "env_steps_per_s": round(steps / max(wall_s, 1e-9), 1), "reward_per_step": float(m["reward"].mean()),
-            "goals_per_1k_steps": float(1000.0 * m["goal_events"].sum() / steps), "episodes": int(episodes), "success_rate": float(m["successes"].sum() / max(episodes, 1.0)),
+            "goals_per_1k_steps": float(1000.0 * m["goal_events"].sum() / steps), "episodes": int(episodes),
+            "success_rate": float(m["successes"].sum() / max(episodes, 1.0)),
             "goals_per_episode": float(m["goals"].sum() / max(episodes, 1.0)),
             **{key: over_updates(key) for key in UPDATE_COLUMNS}}
 

@@ -25,7 +25,7 @@ RC=$?
 echo "experts rc=$RC $(( $(date +%s) - T0 ))s"
 # the run's provenance, written here so that no result file is assembled by hand
 python3 - "$MJX_O2O_EXPERTS/$TASK/run.json" "$RC" "$(( $(date +%s) - T0 ))" "$BUDGET" <<'PY'
-import json, subprocess, sys, datetime, platform
+import datetime, json, os, platform, subprocess, sys
 import jax, mujoco
 path, rc, wall, budget = sys.argv[1:]
 try:
@@ -33,7 +33,7 @@ try:
                           capture_output=True, text=True).stdout.strip().split(", ")
 except FileNotFoundError:
     card = [jax.devices()[0].device_kind, "no nvidia-smi"]
-env = {k: subprocess.os.environ.get(k, "") for k in ("TASK", "STEPS", "NUM_ENVS", "FLAGS", "MARGIN")}
+env = {k: os.environ.get(k, "") for k in ("TASK", "STEPS", "NUM_ENVS", "FLAGS", "MARGIN")}
 json.dump({"date": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
            "card": card[0], "driver": card[-1], "jax": jax.__version__, "mujoco": mujoco.__version__,
            "python": platform.python_version(), "command": f"bash benchmarks/device/expert_run.sh {budget}",

@@ -7,8 +7,8 @@
 # expert trained by the call before on the same warm machine counts), from a carried .gpu_carry/experts/
 # (expert_run.sh's expert-<task>.tgz unpacked there on the workstation), or from git:
 # benchmarks/results/antsoccer-experts/<task>/{expert.json, actor.npz} (~0.3 MB each, so they travel anywhere).
-# Usage, from the repo root on the device (carry [".whl", ".gpu_carry/ogbench_cpu/site.tar.xz",
-# ".gpu_carry/warp/opt", ".gpu_carry/experts"]):
+# Usage, from the repo root on the device (carry [".whl", ".gpu_carry/ogbench_cpu", ".gpu_carry/warp/opt"],
+# plus ".gpu_carry/experts" where experts were carried home rather than kept in git):
 #   bash benchmarks/device/navigate_run.sh <seconds this call may take>
 set -u
 BUDGET=${1:?seconds}
@@ -26,8 +26,8 @@ done
 ls $MJX_O2O_EXPERTS
 nvidia-smi --query-gpu=name,driver_version --format=csv,noheader
 if [ -z "${RESUME:-}" ]; then
-  python3 benchmarks/navigate_stats.py --episodes ${STAT_EPISODES:-256} --steps ${STAT_STEPS:-1001} --out "$OUT/navigate-stats.json" \
-    > $EXP/stats.log 2>&1
+  python3 benchmarks/navigate_stats.py --episodes ${STAT_EPISODES:-256} --steps ${STAT_STEPS:-1001} \
+    --out "$OUT/navigate-stats.json" > $EXP/stats.log 2>&1
   echo "stats rc=$? $(( $(date +%s) - T0 ))s"; tail -n 14 $EXP/stats.log
   python3 -c "from mjx_o2o.cli import main; main()" data generate --env antsoccer-arena-navigate-v0 --backend mjx \
     ${DATA_FLAGS:-} > $EXP/data.log 2>&1
