@@ -254,6 +254,8 @@ def evaluate_run(path: str | Path | RunRef, sim: str = "mjx", episodes: int | No
     if episodes is not None and episodes <= 0:
         raise EvalError("--episodes must be positive.")
     ref = path if isinstance(path, RunRef) else locate_run(path, run_label)
+    if run_label is not None and run_label != ref.label:
+        raise EvalError(f"run_label {run_label!r} differs from the located run's {ref.label!r}: pass one of them.")
     if sim == "ogbench":
         ogbench_env_name(ref.flags["run"]["env_name"])
     chosen_step = choose_step(ref.checkpoint_dir, step)

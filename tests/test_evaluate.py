@@ -58,7 +58,8 @@ def test_bad_input_gets_one_line_errors(pointmass_run, tmp_path):
              (dict(path=tmp_path / "missing"), "is not a directory"),
              (dict(path=tmp_path), "neither flags.json"),
              (dict(path=run_dir, step="123"), r"steps \[500\]"),
-             (dict(path=run_dir, sim="brax"), "choose one of mjx, ogbench")]
+             (dict(path=run_dir, sim="brax"), "choose one of mjx, ogbench"),
+             (dict(path=locate_run(run_dir), run_label="not-this-run"), "differs from the located run")]
     for kwargs, message in cases:
         with pytest.raises(EvalError, match=message) as err:
             evaluate_run(**kwargs)
