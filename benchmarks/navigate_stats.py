@@ -4,7 +4,8 @@
 
 Runs `navigate.rollout_episodes` twice (compile + run, then run alone) and writes the dataset statistics of the
 second rollout (ball displacement per episode, goals per episode, fraction of steps touching the ball, time in
-each acting mode) with the collector's transitions/s, the card and the date. It refuses to overwrite --out.
+each acting mode) with the collector's transitions/s, the card and the date; after the first rollout it writes
+that one's statistics (no rate yet). It refuses to overwrite an --out that existed before it started.
 """
 
 from __future__ import annotations
@@ -36,6 +37,7 @@ def main():
     experts = load_experts()
     apply_fns = tuple(experts[name][0] for name in ("walker", "dribbler"))
     params = tuple(experts[name][1] for name in ("walker", "dribbler"))
+    args.out.parent.mkdir(parents=True, exist_ok=True)
     timings = []
     for repeat in range(2):
         started = time.perf_counter()
@@ -43,16 +45,15 @@ def main():
                                           args.episodes, args.steps)
         jax.block_until_ready(steps)
         timings.append(time.perf_counter() - started)
-    transitions = args.episodes * args.steps
-    result = {"command": " ".join(sys.argv), "device": jax.devices()[0].device_kind,
-              "date": datetime.date.today().isoformat(), "jax": jax.__version__, "experts": str(experts_dir()),
-              "episodes": args.episodes, "steps_per_episode": args.steps,
-              "first_call_s": round(timings[0], 2), "second_call_s": round(timings[1], 2),
-              "transitions_per_s": round(transitions / timings[1], 1), **navigate.navigate_statistics(steps)}
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(result, indent=2))
+        # written after each rollout: a call cut short after the first still returns its statistics
+        result = {"command": " ".join(sys.argv), "device": jax.devices()[0].device_kind,
+                  "date": datetime.date.today().isoformat(), "jax": jax.__version__, "experts": str(experts_dir()),
+                  "episodes": args.episodes, "steps_per_episode": args.steps,
+                  "first_call_s": round(timings[0], 2), "second_call_s": round(timings[-1], 2) if repeat else None,
+                  "transitions_per_s": round(args.episodes * args.steps / timings[-1], 1) if repeat else None,
+                  "statistics_of_call": repeat + 1, **navigate.navigate_statistics(steps)}
+        args.out.write_text(json.dumps(result, indent=2))
     print(json.dumps(result, indent=2))
-
 
 if __name__ == "__main__":
     main()
