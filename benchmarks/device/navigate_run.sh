@@ -1,24 +1,32 @@
 #!/bin/bash
-# The navigate data and FQL on it in one device call (issue #5): the collector's statistics and throughput
-# (benchmarks/navigate_stats.py, 256 episodes), the 1000 x 1001 dataset (+ val) with `mjx-o2o data generate`,
-# then FQL (configs/fql.py: alpha 10, discount 0.995 on antsoccer) offline on it, $SEEDS as one program, for what
-# is left of the call (--time-limit-s; a later call on the same warm machine goes on with RESUME=--resume).
+# The navigate data and FQL on it across device calls (issue #5): the collector's statistics and throughput
+# (benchmarks/navigate_stats.py, 256 episodes; first call only), the 1000 x 1001 dataset (+ val) with `mjx-o2o
+# data generate` (wherever this machine has none), then FQL (configs/fql.py: alpha 10, discount 0.995 on
+# antsoccer) offline on it, $SEEDS as one program, for what is left of the call (--time-limit-s; later calls go
+# on with RESUME=--resume). Like full_run.sh, every call sends the run home in pieces (run_carry.sh: a machine
+# taken back mid-call loses only that call): `keep_run.sh <files_at>` files them on the workstation, and on a
+# fresh machine, after one `stage_run` call per carry folder, the resume restores the run and regenerates the
+# dataset from its seed (check_dataset says whether it came out identical).
 # The experts come from $MJX_O2O_EXPERTS (default /tmp/experts, where device/expert_run.sh trains them, so an
 # expert trained by the call before on the same warm machine counts), from a carried .gpu_carry/experts/
 # (expert_run.sh's expert-<task>.tgz unpacked there on the workstation), or from git:
 # benchmarks/results/antsoccer-experts/<task>/{expert.json, actor.npz} (~0.3 MB each, so they travel anywhere).
 # Usage, from the repo root on the device (carry [".whl", ".gpu_carry/ogbench_cpu", ".gpu_carry/warp/opt"],
 # plus ".gpu_carry/experts" where experts were carried home rather than kept in git):
-#   bash benchmarks/device/navigate_run.sh <seconds this call may take>
+#   [RESUME=--resume] bash benchmarks/device/navigate_run.sh <seconds this call may take>
 set -u
 BUDGET=${1:?seconds}
 T0=$(date +%s)
 source ${SETUP:-benchmarks/device/setup.sh}
 [ -n "${SETUP:-}" ] || source benchmarks/device/ogbench_cpu_setup.sh || exit 3
+source benchmarks/device/run_carry.sh
 export MJX_O2O_EXPERTS=${MJX_O2O_EXPERTS:-/tmp/experts} MJX_O2O_DATA=${MJX_O2O_DATA:-/tmp/navdata}
 OUT=${OUT:-/tmp/out}
 EXP=exp/nav
+CKPT=checkpoints/nav/antsoccer-arena-navigate-singletask-task1-v0/fql
+STEM=$MJX_O2O_DATA/antsoccer-arena-navigate-v0
 mkdir -p "$OUT" $EXP $MJX_O2O_EXPERTS
+restore_run $CKPT
 # experts trained by an earlier call on this machine first, then carried ones, then those kept in git
 for kept in .gpu_carry/experts/*/ benchmarks/results/antsoccer-experts/*/; do
   [ -d "$kept" ] && [ ! -d "$MJX_O2O_EXPERTS/$(basename $kept)" ] && cp -r "$kept" "$MJX_O2O_EXPERTS/"
@@ -27,12 +35,16 @@ ls $MJX_O2O_EXPERTS
 nvidia-smi --query-gpu=name,driver_version --format=csv,noheader
 if [ -z "${RESUME:-}" ]; then
   python3 benchmarks/navigate_stats.py --episodes ${STAT_EPISODES:-256} --steps ${STAT_STEPS:-1001} \
-    --out "$OUT/navigate-stats.json" > $EXP/stats.log 2>&1
+    --out $EXP/navigate-stats.json > $EXP/stats.log 2>&1
   echo "stats rc=$? $(( $(date +%s) - T0 ))s"; tail -n 14 $EXP/stats.log
+  cp $EXP/navigate-stats.json "$OUT/" 2>/dev/null  # home at once; into the tar at the end ($OUT holds 8 files)
+fi
+if [ ! -f $STEM.manifest.json ]; then
   python3 -c "from mjx_o2o.cli import main; main()" data generate --env antsoccer-arena-navigate-v0 --backend mjx \
     ${DATA_FLAGS:-} > $EXP/data.log 2>&1
   echo "data rc=$? $(( $(date +%s) - T0 ))s"; tail -c 400 $EXP/data.log
-  cp $MJX_O2O_DATA/antsoccer-arena-navigate-v0.manifest.json "$OUT/" 2>/dev/null
+  cp $STEM.manifest.json $EXP/
+  check_dataset $EXP $STEM
 fi
 LEFT=$(( BUDGET - ($(date +%s) - T0) - ${MARGIN:-60} ))
 echo "training for at most ${LEFT}s"
@@ -42,5 +54,7 @@ python3 -c "from mjx_o2o.cli import main; main()" train --agent fql --env antsoc
 echo "train rc=$? $(( $(date +%s) - T0 ))s"
 grep -v "^Module " $(ls -t $EXP/train*.log | head -1) | tail -n 4 | cut -c1-400
 tail -n 3 $EXP/*/*/eval.csv 2>/dev/null | cut -c1-300
+rm -f "$OUT/navigate-stats.json"
 tar czf "$OUT/exp-nav.tgz" $EXP
+pack_run $CKPT $EXP $STEM "$OUT"
 ls -la "$OUT"
