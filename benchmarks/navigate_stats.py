@@ -55,5 +55,6 @@ def main():
         args.out.write_text(json.dumps(result, indent=2))
     print(json.dumps(result, indent=2))
 
+
 if __name__ == "__main__":
     main()

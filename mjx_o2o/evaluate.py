@@ -99,6 +99,8 @@ def locate_run(path: str | Path, run_label: str | None = None) -> RunRef:
         label = path.name[len(name) + 1:]
         if not path.name.startswith(f"{name}_") or label not in flags["runs"]:
             raise EvalError(f"{path} is not named <run name>_<label> with a label of {flags['runs']}; was it moved?")
+        if run_label not in (None, label):
+            raise EvalError(f"{path} is run {label}, not --run {run_label}; drop --run or give the checkpoint dir.")
         checkpoint_root = _resolve(path.parents[2], run["exp_dir"], run["checkpoint_dir"])
         checkpoint_dir = checkpoint_root / run["run_group"] / path.parent.name / name
         if not checkpoint_dir.is_dir() or not checkpoint_steps(checkpoint_dir):
@@ -253,9 +255,9 @@ def evaluate_run(path: str | Path | RunRef, sim: str = "mjx", episodes: int | No
         raise EvalError(f"--sim {sim}: choose one of {', '.join(SIMS)}.")
     if episodes is not None and episodes <= 0:
         raise EvalError("--episodes must be positive.")
+    if isinstance(path, RunRef) and run_label not in (None, path.label):
+        raise EvalError(f"run_label {run_label!r} differs from the located run's {path.label!r}: pass one of them.")
     ref = path if isinstance(path, RunRef) else locate_run(path, run_label)
-    if run_label is not None and run_label != ref.label:
-        raise EvalError(f"run_label {run_label!r} differs from the located run's {ref.label!r}: pass one of them.")
     if sim == "ogbench":
         ogbench_env_name(ref.flags["run"]["env_name"])
     chosen_step = choose_step(ref.checkpoint_dir, step)

@@ -59,7 +59,8 @@ def test_bad_input_gets_one_line_errors(pointmass_run, tmp_path):
              (dict(path=tmp_path), "neither flags.json"),
              (dict(path=run_dir, step="123"), r"steps \[500\]"),
              (dict(path=run_dir, sim="brax"), "choose one of mjx, ogbench"),
-             (dict(path=locate_run(run_dir), run_label="not-this-run"), "differs from the located run")]
+             (dict(path=locate_run(run_dir), run_label="not-this-run"), "differs from the located run"),
+             (dict(path=run_dir, run_label="not-this-run"), "not --run not-this-run; drop --run")]
     for kwargs, message in cases:
         with pytest.raises(EvalError, match=message) as err:
             evaluate_run(**kwargs)

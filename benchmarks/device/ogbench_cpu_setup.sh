@@ -1,7 +1,7 @@
 # OGBench's own CPU data collection on the device (benchmarks/device.md). Source from the repo root:
 #     [OGB_SLIM=<slim mujoco tar>] source benchmarks/device/ogbench_cpu_setup.sh
-# Unpacks mujoco + mujoco_mjx 3.17 (the slim tar $OGB_SLIM, default .gpu_carry/warp/opt/mujoco_mjx_slim.tar.xz), then
-# .gpu_carry/ogbench_cpu/site.tar.xz (ogbench, trimmed dm_control, gymnasium, lxml, typer, ...; its
+# Unpacks mujoco + mujoco_mjx 3.17 (the slim tar $OGB_SLIM, default .gpu_carry/warp/opt/mujoco_mjx_slim.tar.xz),
+# then .gpu_carry/ogbench_cpu/site.tar.xz (ogbench, trimmed dm_control, gymnasium, lxml, typer, ...; its
 # pillow_fallback.tar.xz too if python3 has no PIL) into $OGB_SITE (default /tmp/site), and exports PYTHONPATH and
 # a headless MUJOCO_GL. Needs only python3 3.12 with jax/numpy/scipy/flax/optax/orbax/tqdm; no pip, no xz binary,
 # no network. Sourced: errors `return`.
