@@ -278,3 +278,21 @@ def test_tiny_navigate_collection_has_ogbench_format(untrained_experts):
     fractions = [v for k, v in stats.items() if k.endswith("_fraction")]
     assert all(0.0 <= f <= 1.0 for f in fractions) and sum(fractions[1:]) == pytest.approx(1.0)
     assert stats["ball_displacement_per_episode"] >= 0.0 and stats["goals_per_episode"] >= 0.0
+
+
+def test_the_navigate_collector_in_ogbenchs_cpu_env_is_paired_with_mjx(untrained_experts):
+    """Same start state and keys in both sims: the first action is the MJX collector's, and the episodes part
+    only as the physics does (benchmarks/navigate_transfer.py measures that at full length)."""
+    from envs.locomotion.fidelity import make_cpu_env, navigate_cpu_rollouts
+
+    apply_fns, params = (experts.act_deterministic,) * 2, tuple(p for _, p in untrained_experts.values())
+    mjx = jax.device_get(navigate.rollout_episodes(navigate_env(), apply_fns, params, jax.random.PRNGKey(0), 2, 20))
+    cpu = navigate_cpu_rollouts(navigate_env(), make_cpu_env(1), apply_fns, params, jax.random.PRNGKey(0), 2, 20)
+    assert {k: v.shape for k, v in cpu.items()} == {"actions": (2, 20, 8), "qpos": (2, 20, 22), "success": (2, 20),
+                                                   "modes": (2, 20), "touching_ball": (2, 20)}
+    np.testing.assert_array_equal(cpu["qpos"][:, 0], mjx["qpos"][:, 0])
+    np.testing.assert_allclose(cpu["actions"][:, 0], mjx["actions"][:, 0], atol=1e-5)
+    drift = np.abs(cpu["qpos"] - mjx["qpos"]).max(axis=(0, 2))
+    assert drift[1] < 1e-2 and drift.max() < 0.5, drift
+    expected = navigate.select_mode(cpu["qpos"][..., 0:2], cpu["qpos"][..., 15:17], jnp.zeros((2, 20), bool))
+    np.testing.assert_array_equal(cpu["modes"], np.asarray(expected))

@@ -14,7 +14,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from envs.locomotion.antsoccer import AntSoccerEnv
+from envs.locomotion import navigate
+from envs.locomotion.antsoccer import AGENT_XY, AntSoccerEnv
+from envs.locomotion.expert_tasks import NQ
 
 
 def make_cpu_env(task_id: int) -> Any:
@@ -115,3 +117,40 @@ def reset_statistics(env: AntSoccerEnv, cpu_env: Any, num_resets: int, seed: int
             "max_std_gap": float(np.abs(ours.std(0) - cpu.std(0)).max()),
             "mjx_min": ours.min(0).tolist(), "mjx_max": ours.max(0).tolist(),
             "cpu_min": cpu.min(0).tolist(), "cpu_max": cpu.max(0).tolist(), "num_resets": num_resets}
+
+
+def cpu_touches_ball(data: Any, ant_geoms: np.ndarray, ball_geoms: np.ndarray) -> bool:
+    """Whether any ant geom is in contact (distance <= 0) with the ball in this C MuJoCo state."""
+    contact = data.contact
+    pairs = (np.isin(contact.geom1, ant_geoms) & np.isin(contact.geom2, ball_geoms)) | \
+            (np.isin(contact.geom2, ant_geoms) & np.isin(contact.geom1, ball_geoms))
+    return bool(np.any(pairs & (contact.dist <= 0.0)))
+
+
+def navigate_cpu_rollouts(env: AntSoccerEnv, cpu_env: Any, apply_fns: tuple, params: tuple, rng: jax.Array,
+                          num_episodes: int, steps_per_episode: int) -> dict[str, np.ndarray]:
+    """The navigate collector stepped in OGBench's CPU env: `navigate.rollout_episodes`' actions and statistics
+    arrays ([episodes, steps]) for the same episode keys. Each episode starts from the MJX episode's start state
+    and draws its noise and goals from the same keys, so the two are paired until the physics parts them."""
+    ant_geoms, ball_geoms = navigate.ant_and_ball_geoms(cpu_env.model)
+    states, rules = jax.jit(jax.vmap(lambda key: navigate.start_episode(env, key)))(
+        jax.random.split(rng, num_episodes))
+    choose = jax.jit(lambda rule, raw_obs: navigate.choose_action(apply_fns, params, rule, raw_obs))
+    advance = jax.jit(navigate.advance_rules)
+    episodes = []
+    for i in range(num_episodes):
+        rule = jax.tree.map(lambda x: x[i], rules)
+        start = np.asarray(states.obs[i], np.float64)
+        cpu_env.set_state(start[:NQ], start[NQ:])
+        steps = {key: [] for key in ("actions", "qpos", "success", "modes", "touching_ball")}
+        for step in range(steps_per_episode):
+            raw_obs = np.concatenate([cpu_env.data.qpos, cpu_env.data.qvel]).astype(np.float32)
+            steps["touching_ball"].append(cpu_touches_ball(cpu_env.data, ant_geoms, ball_geoms))
+            action, mode, success, keys = choose(rule, raw_obs)
+            cpu_env.step(np.asarray(action, np.float64))
+            rule = advance(rule, keys, step, raw_obs[AGENT_XY], cpu_env.data.qpos[AGENT_XY].astype(np.float32),
+                           success)
+            for key, value in (("actions", action), ("qpos", raw_obs[:NQ]), ("success", success), ("modes", mode)):
+                steps[key].append(np.asarray(value))
+        episodes.append(steps)
+    return {key: np.stack([np.stack(e[key]) for e in episodes]) for key in episodes[0]}

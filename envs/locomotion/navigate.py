@@ -17,6 +17,7 @@ generate` does that itself): envs/ stays free of the learning code.
 from __future__ import annotations
 
 from functools import partial
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -52,16 +53,64 @@ def start_positions(rng: jax.Array) -> tuple[jax.Array, jax.Array, jax.Array]:
     return xy[0], xy[1], xy[2]
 
 
+def ant_and_ball_geoms(model: mujoco.MjModel) -> tuple[np.ndarray, np.ndarray]:
+    """Geom ids of the ant (every body but the world and the ball) and of the ball, in `model`'s numbering."""
+    ball_body = model.geom_bodyid[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "ball")]
+    return np.flatnonzero(~np.isin(model.geom_bodyid, [0, ball_body])), np.flatnonzero(model.geom_bodyid == ball_body)
+
+
 def touches_ball(env: AntSoccerEnv, data) -> jax.Array:
     """Whether any ant geom is in contact (distance <= 0) with the ball in this MJX state."""
-    model = env.mj_model
-    ball_body = model.geom_bodyid[mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "ball")]
-    ant_geoms = np.flatnonzero(~np.isin(model.geom_bodyid, [0, ball_body]))
-    ball_geoms = np.flatnonzero(model.geom_bodyid == ball_body)
+    ant_geoms, ball_geoms = ant_and_ball_geoms(env.mj_model)
     contact = data._impl.contact
     pairs = (jnp.isin(contact.geom1, ant_geoms) & jnp.isin(contact.geom2, ball_geoms)) | \
             (jnp.isin(contact.geom2, ant_geoms) & jnp.isin(contact.geom1, ball_geoms))
     return jnp.any(pairs & (contact.dist <= 0.0))
+
+
+class Rules(NamedTuple):
+    """The collector's own state between steps: the goal, the stuck detector's virtual goal and position history."""
+    goal_xy: jax.Array
+    virtual_goal_xy: jax.Array
+    has_virtual_goal: jax.Array
+    recent_xy: jax.Array
+    rng: jax.Array
+
+
+def start_episode(env: AntSoccerEnv, rng: jax.Array):
+    """An episode's first MJX state (ant and ball in distinct random cells) and its rules (goal in a third)."""
+    rng, start_rng, place_rng = jax.random.split(rng, 3)
+    agent_xy, ball_xy, goal_xy = start_positions(start_rng)
+    state = place_in_arena(env, place_rng, agent_xy, ball_xy)
+    return state, Rules(goal_xy, jnp.zeros(2), jnp.zeros((), bool), jnp.zeros((STUCK_WINDOW, 2)), rng)
+
+
+def choose_action(apply_fns: tuple, params: tuple, rules: Rules, raw_obs: jax.Array):
+    """The noisy action for the state with raw observation qpos ‖ qvel, its mode, the goal's success before the
+    action (OGBench's 'pre' success), and the keys `advance_rules` draws new goals with."""
+    (walker_apply, dribbler_apply), (walker_params, dribbler_params) = apply_fns, params
+    rng, noise_rng, goal_rng, virtual_rng = jax.random.split(rules.rng, 4)
+    qpos = raw_obs[:NQ]
+    mode = select_mode(qpos[AGENT_XY], qpos[BALL_XY], rules.has_virtual_goal)
+    walk_target = jnp.where(mode == WALK_TO_VIRTUAL_GOAL, rules.virtual_goal_xy, qpos[BALL_XY])
+    walk = walker_apply(walker_params, walker_observation(raw_obs, walk_target))
+    dribble = dribbler_apply(dribbler_params, dribbler_observation(raw_obs, rules.goal_xy))
+    action = jnp.where(mode == DRIBBLE, dribble, walk)
+    action = jnp.clip(action + ACTION_NOISE * jax.random.normal(noise_rng, action.shape), -1.0, 1.0)
+    return action, mode, dribbler_success(qpos, rules.goal_xy), (rng, goal_rng, virtual_rng)
+
+
+def advance_rules(rules: Rules, keys: tuple, step: jax.Array, agent_xy: jax.Array, next_agent_xy: jax.Array,
+                  success: jax.Array) -> Rules:
+    """The rules after a step: a new goal on success, the virtual goal set when stuck and cleared when reached."""
+    rng, goal_rng, virtual_rng = keys
+    has_virtual_goal = rules.has_virtual_goal & (
+        jnp.linalg.norm(rules.virtual_goal_xy - next_agent_xy) > GOAL_TOLERANCE)
+    goal_xy = jnp.where(success, random_cell_xy(goal_rng, XY_NOISE), rules.goal_xy)
+    stuck = is_stuck(step, rules.recent_xy, next_agent_xy, has_virtual_goal)
+    virtual_goal_xy = jnp.where(stuck, random_cell_xy(virtual_rng, 0.0), rules.virtual_goal_xy)
+    recent_xy = rules.recent_xy.at[step % STUCK_WINDOW].set(agent_xy)
+    return Rules(goal_xy, virtual_goal_xy, has_virtual_goal | stuck, recent_xy, rng)
 
 
 @partial(jax.jit, static_argnums=(0, 1, 4, 5))
@@ -69,39 +118,20 @@ def rollout_episodes(env: AntSoccerEnv, apply_fns: tuple, params: tuple, rng: ja
                      steps_per_episode: int) -> dict[str, jax.Array]:
     """[episodes, steps] arrays of observations, actions, qpos, qvel, and for statistics the acting mode
     (`select_mode`), the goal success of the state and whether the ant touches the ball."""
-    walker_apply, dribbler_apply = apply_fns
-    walker_params, dribbler_params = params
 
     def episode(rng):
-        rng, start_rng, place_rng = jax.random.split(rng, 3)
-        agent_xy, ball_xy, goal_xy = start_positions(start_rng)
-        state = place_in_arena(env, place_rng, agent_xy, ball_xy)
-        carry = (state, goal_xy, jnp.zeros(2), jnp.zeros((), bool), jnp.zeros((STUCK_WINDOW, 2)), rng)
-
         def body(carry, step):
-            state, goal_xy, virtual_goal_xy, has_virtual_goal, recent_xy, rng = carry
-            rng, noise_rng, goal_rng, virtual_rng = jax.random.split(rng, 4)
-            raw_obs, qpos = state.obs, state.data.qpos
-            mode = select_mode(qpos[AGENT_XY], qpos[BALL_XY], has_virtual_goal)
-            walk_target = jnp.where(mode == WALK_TO_VIRTUAL_GOAL, virtual_goal_xy, qpos[BALL_XY])
-            walk = walker_apply(walker_params, walker_observation(raw_obs, walk_target))
-            dribble = dribbler_apply(dribbler_params, dribbler_observation(raw_obs, goal_xy))
-            action = jnp.where(mode == DRIBBLE, dribble, walk)
-            action = jnp.clip(action + ACTION_NOISE * jax.random.normal(noise_rng, action.shape), -1.0, 1.0)
-            success = dribbler_success(qpos, goal_xy)
+            state, rules = carry
+            raw_obs = state.obs
+            action, mode, success, keys = choose_action(apply_fns, params, rules, raw_obs)
             next_state = env.step(state, action)
-            next_xy = next_state.data.qpos[AGENT_XY]
-            has_virtual_goal = has_virtual_goal & (jnp.linalg.norm(virtual_goal_xy - next_xy) > GOAL_TOLERANCE)
-            goal_xy = jnp.where(success, random_cell_xy(goal_rng, XY_NOISE), goal_xy)
-            stuck = is_stuck(step, recent_xy, next_xy, has_virtual_goal)
-            virtual_goal_xy = jnp.where(stuck, random_cell_xy(virtual_rng, 0.0), virtual_goal_xy)
-            recent_xy = recent_xy.at[step % STUCK_WINDOW].set(qpos[AGENT_XY])
-            carry = (next_state, goal_xy, virtual_goal_xy, has_virtual_goal | stuck, recent_xy, rng)
+            rules = advance_rules(rules, keys, step, raw_obs[AGENT_XY], next_state.obs[AGENT_XY], success)
             # qpos, qvel as the observation holds them: at an episode's start OGBench's too are unnormalised
-            return carry, {"observations": raw_obs, "actions": action, "qpos": raw_obs[:NQ], "qvel": raw_obs[NQ:],
-                           "modes": mode, "success": success, "touching_ball": touches_ball(env, state.data)}
+            return (next_state, rules), {"observations": raw_obs, "actions": action, "qpos": raw_obs[:NQ],
+                                         "qvel": raw_obs[NQ:], "modes": mode, "success": success,
+                                         "touching_ball": touches_ball(env, state.data)}
 
-        _, steps = jax.lax.scan(body, carry, jnp.arange(steps_per_episode))
+        _, steps = jax.lax.scan(body, start_episode(env, rng), jnp.arange(steps_per_episode))
         return steps
 
     return jax.vmap(episode)(jax.random.split(rng, num_episodes))
