@@ -3,12 +3,13 @@
 # the navigate collector's statistics and transitions/s on 256 episodes of 1001 steps (navigate_stats.py, the
 # experts from git), then the arena's env-steps/s at the batch sizes not measured yet (antsoccer_speed.py,
 # planes/4/8 as the trainer runs it), each under what is left of the call. Results go to $OUT.
-# Usage, from the repo root on the device (carry [".whl"]):
+# Usage, from the repo root on the device (carry [".whl", ".gpu_carry/ogbench_cpu", ".gpu_carry/warp/opt"]):
 #   bash benchmarks/device/navigate_numbers.sh <seconds this call may take>
 set -u
 BUDGET=${1:?seconds}
 T0=$(date +%s)
 source benchmarks/device/setup.sh
+source benchmarks/device/ogbench_cpu_setup.sh || exit 3  # the arena's ant.xml
 export MJX_O2O_EXPERTS=${MJX_O2O_EXPERTS:-benchmarks/results/antsoccer-experts}
 OUT=${OUT:-/tmp/out}
 mkdir -p "$OUT"
