@@ -8,8 +8,8 @@
 set -u
 BUDGET=${1:?seconds}
 T0=$(date +%s)
-source benchmarks/device/setup.sh
-source benchmarks/device/ogbench_cpu_setup.sh || exit 3  # the arena's ant.xml
+source ${SETUP:-benchmarks/device/setup.sh}  # SETUP=/dev/null: a dry run where all is installed
+[ -n "${SETUP:-}" ] || source benchmarks/device/ogbench_cpu_setup.sh || exit 3  # the arena's ant.xml
 export MJX_O2O_EXPERTS=${MJX_O2O_EXPERTS:-benchmarks/results/antsoccer-experts}
 OUT=${OUT:-/tmp/out}
 mkdir -p "$OUT"
