@@ -1,9 +1,9 @@
 """Agreement of the MJX antsoccer port with OGBench's CPU env on matched states and actions.
 
-Each function takes our env and an `ogbench` CPU env of the same task and returns plain numbers, so the tests
-assert on them and `benchmarks/antsoccer_fidelity.py` records them. The CPU env is driven through its
-unwrapped gymnasium env: `set_state` places it on a given (qpos, qvel), `step` applies OGBench's own reward,
-success and termination.
+Each function takes our env and an `ogbench` CPU env of the same task and returns plain numbers or arrays, so
+the tests assert on them and `benchmarks/antsoccer_fidelity.py` and `benchmarks/navigate_transfer.py` record
+them. The CPU env is driven through its unwrapped gymnasium env: `set_state` places it on a given (qpos, qvel),
+`step` applies OGBench's own reward, success and termination.
 """
 
 from __future__ import annotations
