@@ -119,14 +119,6 @@ def reset_statistics(env: AntSoccerEnv, cpu_env: Any, num_resets: int, seed: int
             "cpu_min": cpu.min(0).tolist(), "cpu_max": cpu.max(0).tolist(), "num_resets": num_resets}
 
 
-def cpu_touches_ball(data: Any, ant_geoms: np.ndarray, ball_geoms: np.ndarray) -> bool:
-    """Whether any ant geom is in contact (distance <= 0) with the ball in this C MuJoCo state."""
-    contact = data.contact
-    pairs = (np.isin(contact.geom1, ant_geoms) & np.isin(contact.geom2, ball_geoms)) | \
-            (np.isin(contact.geom2, ant_geoms) & np.isin(contact.geom1, ball_geoms))
-    return bool(np.any(pairs & (contact.dist <= 0.0)))
-
-
 def navigate_cpu_rollouts(env: AntSoccerEnv, cpu_env: Any, apply_fns: tuple, params: tuple, rng: jax.Array,
                           num_episodes: int, steps_per_episode: int) -> dict[str, np.ndarray]:
     """The navigate collector stepped in OGBench's CPU env: `navigate.rollout_episodes`' actions and statistics
@@ -145,7 +137,8 @@ def navigate_cpu_rollouts(env: AntSoccerEnv, cpu_env: Any, apply_fns: tuple, par
         steps = {key: [] for key in ("actions", "qpos", "success", "modes", "touching_ball")}
         for step in range(steps_per_episode):
             raw_obs = np.concatenate([cpu_env.data.qpos, cpu_env.data.qvel]).astype(np.float32)
-            steps["touching_ball"].append(cpu_touches_ball(cpu_env.data, ant_geoms, ball_geoms))
+            steps["touching_ball"].append(bool(navigate.ant_ball_contact(cpu_env.data.contact, ant_geoms,
+                                                                          ball_geoms, xp=np)))
             action, mode, success, keys = choose(rule, raw_obs)
             cpu_env.step(np.asarray(action, np.float64))
             rule = advance(rule, keys, step, raw_obs[AGENT_XY], cpu_env.data.qpos[AGENT_XY].astype(np.float32),

@@ -59,13 +59,17 @@ def ant_and_ball_geoms(model: mujoco.MjModel) -> tuple[np.ndarray, np.ndarray]:
     return np.flatnonzero(~np.isin(model.geom_bodyid, [0, ball_body])), np.flatnonzero(model.geom_bodyid == ball_body)
 
 
+def ant_ball_contact(contact, ant_geoms: np.ndarray, ball_geoms: np.ndarray, xp=jnp):
+    """Whether any contact (geom1, geom2, dist) pairs an ant geom with the ball at distance <= 0; `xp` is jnp for
+    an MJX state's contacts, np for a C MuJoCo `data.contact`."""
+    pairs = (xp.isin(contact.geom1, ant_geoms) & xp.isin(contact.geom2, ball_geoms)) | \
+            (xp.isin(contact.geom2, ant_geoms) & xp.isin(contact.geom1, ball_geoms))
+    return xp.any(pairs & (contact.dist <= 0.0))
+
+
 def touches_ball(env: AntSoccerEnv, data) -> jax.Array:
     """Whether any ant geom is in contact (distance <= 0) with the ball in this MJX state."""
-    ant_geoms, ball_geoms = ant_and_ball_geoms(env.mj_model)
-    contact = data._impl.contact
-    pairs = (jnp.isin(contact.geom1, ant_geoms) & jnp.isin(contact.geom2, ball_geoms)) | \
-            (jnp.isin(contact.geom2, ant_geoms) & jnp.isin(contact.geom1, ball_geoms))
-    return jnp.any(pairs & (contact.dist <= 0.0))
+    return ant_ball_contact(data._impl.contact, *ant_and_ball_geoms(env.mj_model))
 
 
 class Rules(NamedTuple):
