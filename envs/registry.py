@@ -25,6 +25,9 @@ class EnvSpec:
     dataset_episodes: int = 1000  # OGBench's dataset size: 1000 episodes of 1001 steps
     dataset_steps: int = 1001
     collector_needs_experts: bool = False  # the collector drives learned policies, passed as `experts=`
+    # "module:callable" reading the collector's `with_statistics=True` arrays: (arrays, num_episodes,
+    # steps_per_episode) -> {name: float}, for the dataset manifest
+    collector_statistics: str | None = None
 
     def env_name(self, task_id: int) -> str:
         return f"{self.family}-{self.dataset_type}-singletask-task{task_id}-v0"
@@ -44,7 +47,8 @@ SPECS = {
         EnvSpec("cube-double", "play", "envs.manipspace.cube_env:make_cube_double",
                 "envs.manipspace.oracle:collect_dataset"),
         EnvSpec("antsoccer-arena", "navigate", "envs.locomotion.antsoccer:make_antsoccer_arena",
-                "envs.locomotion.navigate:collect_dataset", collector_needs_experts=True),
+                "envs.locomotion.navigate:collect_dataset", collector_needs_experts=True,
+                collector_statistics="envs.locomotion.navigate:dataset_statistics"),
     )
 }
 
@@ -117,3 +121,9 @@ def collector(name: str):
     """The scripted data collector of the env family `name` belongs to (writes OGBench-format arrays)."""
     spec, _ = parse(name)
     return _load(spec.collector)
+
+
+def collector_statistics(name: str):
+    """The dataset statistics function of the family's collector, or None where it has none."""
+    spec, _ = parse(name)
+    return _load(spec.collector_statistics) if spec.collector_statistics else None

@@ -256,7 +256,9 @@ def untrained_experts():
 
 
 def test_tiny_navigate_collection_has_ogbench_format(untrained_experts):
-    data = navigate.collect_dataset(navigate_env(), jax.random.PRNGKey(0), 2, 20, experts=untrained_experts)
+    data = navigate.collect_dataset(navigate_env(), jax.random.PRNGKey(0), 2, 20, experts=untrained_experts,
+                                    with_statistics=True)
+    info = {key: data.pop(f"navigate/{key}") for key in navigate.STATISTICS_KEYS}
     assert set(data) == {"observations", "actions", "terminals", "qpos", "qvel"}
     shapes = {k: v.shape for k, v in data.items()}
     assert shapes == {"observations": (40, 42), "actions": (40, 8), "terminals": (40,), "qpos": (40, 22),
@@ -275,9 +277,32 @@ def test_tiny_navigate_collection_has_ogbench_format(untrained_experts):
     np.testing.assert_array_equal(np.asarray(steps["modes"]), np.asarray(expected))
     np.testing.assert_array_equal(np.asarray(steps["observations"]).reshape(40, 42), data["observations"])
     stats = navigate.navigate_statistics(steps)
+    assert navigate.dataset_statistics({**data, **{f"navigate/{k}": v for k, v in info.items()}}, 2, 20) == stats
     fractions = [v for k, v in stats.items() if k.endswith("_fraction")]
     assert all(0.0 <= f <= 1.0 for f in fractions) and sum(fractions[1:]) == pytest.approx(1.0)
     assert stats["ball_displacement_per_episode"] >= 0.0 and stats["goals_per_episode"] >= 0.0
+
+
+def test_generated_navigate_data_keeps_its_statistics_in_the_manifest_only(untrained_experts, tmp_path,
+                                                                           monkeypatch):
+    """`data generate` records the collector's statistics and its rate after the compile in the manifest; the
+    files hold OGBench's keys alone."""
+    from mjx_o2o.data.generate import generate_dataset
+
+    monkeypatch.setattr(experts, "load_experts", lambda: untrained_experts)
+    train_path, val_path = generate_dataset("antsoccer-arena-navigate-v0", tmp_path, num_episodes=1,
+                                            steps_per_episode=20, episodes_per_batch=1, backend="mjx")
+    for path in (train_path, val_path):
+        with np.load(path) as data:
+            assert set(data.files) == {"observations", "actions", "terminals", "qpos", "qvel"}
+    manifest = json.loads((tmp_path / "antsoccer-arena-navigate-v0.manifest.json").read_text())
+    stats = manifest["statistics"]
+    assert set(stats) == {"ball_displacement_per_episode", "goals_per_episode", "touching_ball_fraction",
+                          "walk_to_ball_fraction", "dribble_fraction", "walk_to_virtual_goal_fraction"}
+    assert sum(v for k, v in stats.items() if k.startswith(("walk", "dribble"))) == pytest.approx(1.0)
+    timing = manifest["timing"]
+    assert len(timing["call_s"]) == 2 and timing["transitions_per_s_after_compile"] == pytest.approx(
+        20 / timing["call_s"][1], rel=0.01)
 
 
 def test_the_navigate_collector_in_ogbenchs_cpu_env_is_paired_with_mjx(untrained_experts):

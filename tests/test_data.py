@@ -59,7 +59,9 @@ def test_generated_dataset_is_ogbench_format(pointmass_dataset, data_dir):
     assert val["terminals"].sum() == 20  # 10 % validation episodes
     manifest = json.loads(path.with_name("pointmass-noisy-v0.manifest.json").read_text())
     assert manifest["num_episodes"] == 200 and len(manifest["config_hash"]) == 16
-    assert set(manifest["timing"]) == {"collect_s", "train_write_s", "val_write_s"}
+    assert set(manifest["timing"]) == {"collect_s", "call_s", "transitions_per_s_after_compile", "train_write_s",
+                                       "val_write_s"}
+    assert len(manifest["timing"]["call_s"]) == 1 and manifest["timing"]["transitions_per_s_after_compile"] is None
     assert manifest["episodes_per_batch"] == 220  # both splits in one call of the 256 allowed, nothing padded
     train_starts = raw["observations"][np.flatnonzero(raw["terminals"])[:-1] + 1]
     assert not (train_starts == val["observations"][0]).all(axis=1).any()  # val's episodes are new ones

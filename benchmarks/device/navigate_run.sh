@@ -1,8 +1,8 @@
 #!/bin/bash
-# The navigate data and FQL on it across device calls (issue #5): the collector's statistics and throughput
-# (benchmarks/navigate_stats.py, 256 episodes; first call only), the 1000 x 1001 dataset (+ val) with `mjx-o2o
-# data generate` (wherever this machine has none), then FQL (configs/fql.py: alpha 10, discount 0.995 on
-# antsoccer) offline on it, $SEEDS as one program, for what is left of the call (--time-limit-s; later calls go
+# The navigate data and FQL on it across device calls (issue #5): the 1000 x 1001 dataset (+ val) with `mjx-o2o
+# data generate` (wherever this machine has none; its manifest holds the collector's statistics and
+# transitions/s; STAT_EPISODES=<n> adds benchmarks/navigate_stats.py on n episodes), then FQL (configs/fql.py:
+# alpha 10, discount 0.995 on antsoccer) offline on it, $SEEDS as one program, for what is left of the call (--time-limit-s; later calls go
 # on with RESUME=--resume). Like full_run.sh, every call sends the run home in pieces (run_carry.sh: a machine
 # taken back mid-call loses only that call): `keep_run.sh <files_at>` files them on the workstation, and on a
 # fresh machine, after one `stage_run` call per carry folder, the resume restores the run and regenerates the
@@ -33,17 +33,17 @@ for kept in .gpu_carry/experts/*/ benchmarks/results/antsoccer-experts/*/; do
 done
 ls $MJX_O2O_EXPERTS
 nvidia-smi --query-gpu=name,driver_version --format=csv,noheader
-if [ -z "${RESUME:-}" ]; then
-  python3 benchmarks/navigate_stats.py --episodes ${STAT_EPISODES:-256} --steps ${STAT_STEPS:-1001} \
+if [ -n "${STAT_EPISODES:-}" ] && [ -z "${RESUME:-}" ]; then
+  python3 benchmarks/navigate_stats.py --episodes $STAT_EPISODES --steps ${STAT_STEPS:-1001} \
     --out $EXP/navigate-stats.json > $EXP/stats.log 2>&1
   echo "stats rc=$? $(( $(date +%s) - T0 ))s"; tail -n 14 $EXP/stats.log
-  cp $EXP/navigate-stats.json "$OUT/" 2>/dev/null  # home at once; into the tar at the end ($OUT holds 8 files)
 fi
 if [ ! -f $STEM.manifest.json ]; then
   python3 -c "from mjx_o2o.cli import main; main()" data generate --env antsoccer-arena-navigate-v0 --backend mjx \
     ${DATA_FLAGS:-} > $EXP/data.log 2>&1
   echo "data rc=$? $(( $(date +%s) - T0 ))s"; tail -c 400 $EXP/data.log
   cp $STEM.manifest.json $EXP/
+  cp $STEM.manifest.json "$OUT/navigate-manifest.json"  # home at once: statistics and rate; the tar has it too
   check_dataset $EXP $STEM
 fi
 LEFT=$(( BUDGET - ($(date +%s) - T0) - ${MARGIN:-60} ))
@@ -54,7 +54,7 @@ python3 -c "from mjx_o2o.cli import main; main()" train --agent fql --env antsoc
 echo "train rc=$? $(( $(date +%s) - T0 ))s"
 grep -v "^Module " $(ls -t $EXP/train*.log | head -1) | tail -n 4 | cut -c1-400
 tail -n 3 $EXP/*/*/eval.csv 2>/dev/null | cut -c1-300
-rm -f "$OUT/navigate-stats.json"
+rm -f "$OUT/navigate-manifest.json"
 tar czf "$OUT/exp-nav.tgz" $EXP
 pack_run $CKPT $EXP $STEM "$OUT"
 ls -la "$OUT"

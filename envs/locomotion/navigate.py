@@ -155,11 +155,24 @@ def navigate_statistics(steps: dict[str, jax.Array]) -> dict[str, float]:
             "walk_to_virtual_goal_fraction": float((modes == WALK_TO_VIRTUAL_GOAL).mean())}
 
 
+STATISTICS_KEYS = ("modes", "success", "touching_ball")  # per-step collector info, "navigate/<key>" in the arrays
+
+
+def dataset_statistics(arrays: dict[str, np.ndarray], num_episodes: int, steps_per_episode: int) -> dict[str, float]:
+    """`navigate_statistics` of `collect_dataset(..., with_statistics=True)` arrays (flat, episode after episode),
+    so `mjx-o2o data generate` records them in the manifest without a second rollout."""
+    episodes = lambda v: np.asarray(v).reshape(num_episodes, steps_per_episode, *np.shape(v)[1:])
+    return navigate_statistics({"qpos": episodes(arrays["qpos"]),
+                                **{key: episodes(arrays[f"navigate/{key}"]) for key in STATISTICS_KEYS}})
+
+
 def collect_dataset(env: AntSoccerEnv, rng: jax.Array, num_episodes: int, steps_per_episode: int,
-                    experts: dict) -> dict[str, np.ndarray]:
+                    experts: dict, with_statistics: bool = False) -> dict[str, np.ndarray]:
     """OGBench-format arrays of `num_episodes` × `steps_per_episode` navigate steps.
 
-    `experts`: {"walker": (apply_fn, params), "dribbler": (apply_fn, params)}.
+    `experts`: {"walker": (apply_fn, params), "dribbler": (apply_fn, params)}. `with_statistics` adds the
+    per-step 'navigate/modes', 'navigate/success' and 'navigate/touching_ball' that `dataset_statistics` reads;
+    OGBench's files have none of them.
     """
     if not isinstance(env, AntSoccerEnv):
         raise ValueError(f"the navigate collector drives the antsoccer arena, not {type(env).__name__}; make it "
@@ -173,5 +186,8 @@ def collect_dataset(env: AntSoccerEnv, rng: jax.Array, num_episodes: int, steps_
     flat = lambda key: np.asarray(steps[key], np.float32).reshape(num_episodes * steps_per_episode, -1)
     terminals = np.zeros((num_episodes, steps_per_episode), bool)
     terminals[:, -1] = True
-    return {"observations": flat("observations"), "actions": flat("actions"), "terminals": terminals.reshape(-1),
-            "qpos": flat("qpos"), "qvel": flat("qvel")}
+    arrays = {"observations": flat("observations"), "actions": flat("actions"), "terminals": terminals.reshape(-1),
+              "qpos": flat("qpos"), "qvel": flat("qvel")}
+    if with_statistics:
+        arrays.update({f"navigate/{key}": np.asarray(steps[key]).reshape(-1) for key in STATISTICS_KEYS})
+    return arrays

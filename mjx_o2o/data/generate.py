@@ -65,14 +65,17 @@ def even_batch_size(num_episodes: int, episodes_per_batch: int) -> int:
 
 
 def collect_mjx(env, collect_fn, num_episodes: int, steps_per_episode: int, seed: int, batch_size: int,
-                desc: str) -> dict[str, np.ndarray]:
-    """`num_episodes` episodes in calls of exactly `batch_size` episodes (one compiled shape)."""
+                desc: str, call_seconds: list[float]) -> dict[str, np.ndarray]:
+    """`num_episodes` episodes in calls of exactly `batch_size` episodes (one compiled shape); appends each
+    call's wall seconds to `call_seconds` (the first includes the compile)."""
     rng = jax.random.PRNGKey(seed)
     parts = []
     with tqdm(total=num_episodes, desc=desc, unit="ep") as bar:
         for start in range(0, num_episodes, batch_size):
             count = min(batch_size, num_episodes - start)
+            started = time.perf_counter()
             arrays = collect_fn(env, jax.random.fold_in(rng, start), batch_size, steps_per_episode)
+            call_seconds.append(round(time.perf_counter() - started, 3))  # the collector returns numpy: synced
             parts.append({k: v[:count * steps_per_episode] for k, v in arrays.items()})
             bar.update(count)
     return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
@@ -102,6 +105,14 @@ def collect_ogbench_cpu(num_cubes: int, num_episodes: int, steps_per_episode: in
     return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
 
 
+def collect_rates(call_seconds: list[float], transitions_per_call: int) -> dict:
+    """Each mjx collector call's seconds and the transitions/s of the calls after the first (which compiles);
+    the padded episodes count, as the device computes them."""
+    after_compile = call_seconds[1:]
+    rate = round(transitions_per_call * len(after_compile) / sum(after_compile), 1) if after_compile else None
+    return {"call_s": call_seconds, "transitions_per_s_after_compile": rate}
+
+
 def generate_dataset(env_name: str, out_dir: str | Path, seed: int = 0, num_episodes: int | None = None,
                      steps_per_episode: int | None = None, episodes_per_batch: int = 256,
                      overwrite: bool = False, backend: str = "auto", workers: int | None = None,
@@ -109,7 +120,7 @@ def generate_dataset(env_name: str, out_dir: str | Path, seed: int = 0, num_epis
     """Write the train and validation files for the dataset `env_name` uses; returns their paths.
 
     `workers` (ogbench-cpu only) defaults to the number of CPU cores; `physics` (mjx only) is MJX's backend."""
-    from envs.registry import collector, make, parse, physics_options
+    from envs.registry import collector, collector_statistics, make, parse, physics_options
 
     spec, _ = parse(env_name)
     backend = resolve_backend(backend, spec.family)
@@ -138,6 +149,8 @@ def generate_dataset(env_name: str, out_dir: str | Path, seed: int = 0, num_epis
                 "val_episodes": max(1, num_episodes // 10), "backend": backend,
                 **({"physics": physics} if backend == "mjx" else {})}
     settings["config_hash"] = hashlib.sha256(json.dumps(settings, sort_keys=True).encode()).hexdigest()[:16]
+    call_seconds: list[float] = []
+    statistics_fn = collector_statistics(spec.env_name(1)) if backend == "mjx" else None
     if backend == "mjx":
         batch_size = even_batch_size(num_episodes + settings["val_episodes"], episodes_per_batch)
         env = make(spec.env_name(1), **physics_options(spec.env_name(1), physics, batch_size))
@@ -146,15 +159,23 @@ def generate_dataset(env_name: str, out_dir: str | Path, seed: int = 0, num_epis
             from mjx_o2o.experts import load_experts
 
             collect_fn = partial(collect_fn, experts=load_experts())
+        if statistics_fn:
+            collect_fn = partial(collect_fn, with_statistics=True)
         collect = lambda episodes, split_seed, desc: collect_mjx(env, collect_fn, episodes, steps_per_episode,
-                                                                split_seed, batch_size, desc)
+                                                                split_seed, batch_size, desc, call_seconds)
     else:
         collect = lambda episodes, split_seed, desc: collect_ogbench_cpu(
             OGBENCH_CPU_FAMILIES[spec.family], episodes, steps_per_episode, split_seed, workers, desc)
     started = time.perf_counter()  # wall seconds; collection includes the compile (mjx) or the process starts
     stream = collect(num_episodes + settings["val_episodes"], seed, f"generating {spec.dataset_name} ({backend})")
     timing = {"collect_s": round(time.perf_counter() - started, 2)}
+    if backend == "mjx":
+        timing.update(collect_rates(call_seconds, batch_size * steps_per_episode))
     boundary = num_episodes * steps_per_episode
+    # per-step collector info ("<family>/<key>") feeds the statistics, never the files
+    statistics = statistics_fn({k: v[:boundary] for k, v in stream.items()}, num_episodes,
+                               steps_per_episode) if statistics_fn else None
+    stream = {k: v for k, v in stream.items() if "/" not in k}
     for split, path, arrays in (("train", train_path, {k: v[:boundary] for k, v in stream.items()}),
                                 ("val", val_path, {k: v[boundary:] for k, v in stream.items()})):
         started = time.perf_counter()
@@ -163,6 +184,7 @@ def generate_dataset(env_name: str, out_dir: str | Path, seed: int = 0, num_epis
         tmp.replace(path)
         timing[f"{split}_write_s"] = round(time.perf_counter() - started, 2)
     extra = {"workers": workers if backend == "ogbench-cpu" else None,
-             "episodes_per_batch": batch_size if backend == "mjx" else None, "timing": timing}
+             "episodes_per_batch": batch_size if backend == "mjx" else None, "timing": timing,
+             **({"statistics": statistics} if statistics else {})}
     manifest_path.write_text(json.dumps({**settings, **extra}, indent=2))
     return train_path, val_path
