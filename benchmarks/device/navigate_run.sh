@@ -5,8 +5,8 @@
 # alpha 10, discount 0.995 on antsoccer) offline on it, $SEEDS as one program, for what is left of the call
 # (--time-limit-s; later calls go on with RESUME=--resume). Like full_run.sh, every call sends the run home in
 # pieces (run_carry.sh: a machine taken back mid-call loses only that call): `keep_run.sh <files_at>` files them
-# on the workstation, and on a fresh machine, after one `stage_run` call per carry folder, the resume restores the run and regenerates the
-# dataset from its seed (check_dataset says whether it came out identical).
+# on the workstation, and on a fresh machine, after one `stage_run` call per carry folder, the resume restores
+# the run and regenerates the dataset from its seed (check_dataset says whether it came out identical).
 # The experts come from $MJX_O2O_EXPERTS (default /tmp/experts, where device/expert_run.sh trains them, so an
 # expert trained by the call before on the same warm machine counts), from a carried .gpu_carry/experts/
 # (expert_run.sh's expert-<task>.tgz unpacked there on the workstation), or from git:
