@@ -59,7 +59,7 @@ def main() -> None:
     if out.exists() and not args.overwrite:
         sys.exit(f"error: {out} exists; pass --overwrite to replace it.")
     env = envs.make(args.scene)
-    data = oracle.collect_dataset(env, jax.random.PRNGKey(args.seed), args.episodes, args.steps, with_oracle_info=True)
+    data = oracle.collect_dataset(env, jax.random.PRNGKey(args.seed), args.episodes, args.steps, with_statistics=True)
     shaped = {k: v.reshape(args.episodes, args.steps, *v.shape[1:]) for k, v in data.items()}
     episodes = []
     for e in range(args.episodes):

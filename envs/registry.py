@@ -25,8 +25,8 @@ class EnvSpec:
     dataset_episodes: int = 1000  # OGBench's dataset size: 1000 episodes of 1001 steps
     dataset_steps: int = 1001
     collector_needs_experts: bool = False  # the collector drives learned policies, passed as `experts=`
-    # "module:callable" reading the collector's `with_statistics=True` arrays: (arrays, num_episodes,
-    # steps_per_episode) -> {name: float}, for the dataset manifest
+    # "module:callable" reading the collector's `with_statistics=True` arrays (and the ogbench-cpu backend's):
+    # (arrays, num_episodes, steps_per_episode) -> {name: value}, for the dataset manifest
     collector_statistics: str | None = None
 
     def env_name(self, task_id: int) -> str:
@@ -43,9 +43,11 @@ SPECS = {
         EnvSpec("pointmass", "noisy", "envs.pointmass:PointMassEnv", "envs.pointmass:collect_dataset",
                 dataset_episodes=200, dataset_steps=201),
         EnvSpec("cube-single", "play", "envs.manipspace.cube_env:make_cube_single",
-                "envs.manipspace.oracle:collect_dataset"),
+                "envs.manipspace.oracle:collect_dataset",
+                collector_statistics="envs.manipspace.oracle:dataset_statistics"),
         EnvSpec("cube-double", "play", "envs.manipspace.cube_env:make_cube_double",
-                "envs.manipspace.oracle:collect_dataset"),
+                "envs.manipspace.oracle:collect_dataset",
+                collector_statistics="envs.manipspace.oracle:dataset_statistics"),
         EnvSpec("antsoccer-arena", "navigate", "envs.locomotion.antsoccer:make_antsoccer_arena",
                 "envs.locomotion.navigate:collect_dataset", collector_needs_experts=True,
                 collector_statistics="envs.locomotion.navigate:dataset_statistics"),

@@ -29,7 +29,7 @@ def cube_single():
 @pytest.fixture(scope="module")
 def mjx_play(cube_single):
     """2 MJX play episodes of 60 steps with the oracle's targets (the session's one collector compile)."""
-    return oracle.collect_dataset(cube_single, jax.random.PRNGKey(3), MJX_EPISODES, MJX_STEPS, with_oracle_info=True)
+    return oracle.collect_dataset(cube_single, jax.random.PRNGKey(3), MJX_EPISODES, MJX_STEPS, with_statistics=True)
 
 
 @pytest.fixture(scope="module")
@@ -163,6 +163,9 @@ def test_ogbench_cpu_files_are_ogbench_format(tmp_path, family, workers, obs_dim
     _check_ogbench_format(train, val, 3, 40, obs_dim, nq, nv)
     manifest = json.loads((tmp_path / f"{family}-play-v0.manifest.json").read_text())
     assert manifest["backend"] == "ogbench-cpu" and manifest["workers"] == workers
+    stats = manifest["statistics"]  # of the 3 training episodes: 40 steps end before a sub-task does
+    assert stats["episodes"] == 3 and stats["subtasks_completed_per_episode"] == 0
+    assert stats["subtask_completion_rate"] is None and len(stats["action_std"]) == 5
     env = envs.make(family)
     assert (env.mj_model.nq, env.mj_model.nv) == (nq, nv)  # OGBench's qpos layout is ours: relabelling works
     dataset = relabel(to_transitions(read_npz(train)), env)
@@ -180,7 +183,7 @@ def test_ogbench_cpu_data_does_not_depend_on_workers():
 
 @pytest.mark.parametrize("num_cubes", [1, 2])
 def test_ogbench_oracle_completes_its_subtasks(num_cubes):
-    data = oracle.collect_reference(num_cubes, [(11, i) for i in range(4)], 360, with_oracle_info=True)
+    data = oracle.collect_reference(num_cubes, [(11, i) for i in range(4)], 360, with_statistics=True)
     done = data["oracle/subtask_done"]
     assert 12 <= done.sum() <= 16  # sub-tasks of 84-90 steps
     assert data["oracle/subtask_success"][done].mean() >= 0.75
@@ -194,6 +197,9 @@ def test_mjx_files_are_ogbench_format(mjx_files):
     _check_ogbench_format(*mjx_files, MJX_EPISODES, MJX_STEPS, 28, 21, 20)
     manifest = json.loads(mjx_files[0].with_name("cube-single-play-v0.manifest.json").read_text())
     assert manifest["backend"] == "mjx" and manifest["generator"].endswith("envs.manipspace.oracle:collect_dataset")
+    stats = manifest["statistics"]  # 60 steps: grasped and carried, no sub-task finished yet
+    assert stats["episodes"] == MJX_EPISODES and stats["subtasks_completed_per_episode"] == 0
+    assert stats["grasping_fraction"] > 0.1 and stats["cube_path_length_per_episode"] > 0.05
 
 
 def test_mjx_oracle_lifts_the_cube_toward_its_target(mjx_play):

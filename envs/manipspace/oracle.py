@@ -256,7 +256,7 @@ def _check_sizes(num_episodes: int, steps_per_episode: int) -> None:
                          f"{steps_per_episode}; pass larger --num-episodes / --steps-per-episode.")
 
 
-def _finish(records: dict, num_episodes: int, steps_per_episode: int, with_oracle_info: bool) -> dict[str, np.ndarray]:
+def _finish(records: dict, num_episodes: int, steps_per_episode: int, with_statistics: bool) -> dict[str, np.ndarray]:
     """Flatten (episode, step) arrays to OGBench's layout, terminal on each episode's last step."""
     flat = lambda x: np.asarray(x).reshape(num_episodes * steps_per_episode, *np.shape(x)[2:])
     terminals = np.zeros((num_episodes, steps_per_episode), bool)
@@ -264,17 +264,17 @@ def _finish(records: dict, num_episodes: int, steps_per_episode: int, with_oracl
     out = {"observations": flat(records["observations"]).astype(np.float32),
            "actions": flat(records["actions"]).astype(np.float32), "terminals": terminals.reshape(-1),
            "qpos": flat(records["qpos"]).astype(np.float32), "qvel": flat(records["qvel"]).astype(np.float32)}
-    if with_oracle_info:
+    if with_statistics:
         out.update({k: flat(v).astype(np.float32) if np.issubdtype(np.asarray(v).dtype, np.floating) else flat(v)
                     for k, v in records.items() if k.startswith("oracle/")})
     return out
 
 
 def collect_dataset(env: CubeEnv, rng: jax.Array, num_episodes: int, steps_per_episode: int,
-                    with_oracle_info: bool = False) -> dict[str, np.ndarray]:
+                    with_statistics: bool = False) -> dict[str, np.ndarray]:
     """OGBench-format arrays of `num_episodes` play episodes, all in parallel in MJX.
 
-    `with_oracle_info` adds per-step 'oracle/target_block', 'oracle/target_pos', 'oracle/subtask_done' (the
+    `with_statistics` adds per-step 'oracle/target_block', 'oracle/target_pos', 'oracle/subtask_done' (the
     plan ends with this step's action) and 'oracle/subtask_success' (the target cube is within 4 cm of its
     target after it) for statistics; OGBench's files have none of them.
     """
@@ -282,7 +282,51 @@ def collect_dataset(env: CubeEnv, rng: jax.Array, num_episodes: int, steps_per_e
         raise TypeError(f"the play oracle drives cube envs (envs.manipspace.cube_env.CubeEnv), not {type(env).__name__}.")
     _check_sizes(num_episodes, steps_per_episode)
     records = batch_collector(env, steps_per_episode)(jax.random.split(rng, num_episodes))
-    return _finish(records, num_episodes, steps_per_episode, with_oracle_info)
+    return _finish(records, num_episodes, steps_per_episode, with_statistics)
+
+
+# Observation layout the statistics read: pinch point, right-pad contact, then per cube 9 dims from its xyz.
+XYZ_CENTER = np.array([0.425, 0.0, 0.0])
+PINCH_OBS, CONTACT_OBS, CUBE_OBS, CUBE_OBS_STRIDE = slice(12, 15), 18, 19, 9
+GRASP_CONTACT, GRASP_DISTANCE = 0.2, 0.03
+
+
+def dataset_statistics(data: dict, num_episodes: int, steps: int) -> dict:
+    """Play-data statistics of `collect_dataset` / `collect_reference` arrays made `with_statistics` (flat,
+    episode after episode): action moments and clipping, sub-tasks per episode, their length and completion
+    rate, cube path length and net displacement per episode, and the fraction of steps grasping (right-pad
+    contact >= 10 N with a cube centre within 3 cm of the pinch point)."""
+    obs = data["observations"].reshape(num_episodes, steps, -1)
+    num_cubes = (obs.shape[-1] - CUBE_OBS) // CUBE_OBS_STRIDE
+    actions = data["actions"]
+    pinch = obs[..., PINCH_OBS] / 10 + XYZ_CENTER
+    cubes = np.stack([obs[..., CUBE_OBS + CUBE_OBS_STRIDE * i:CUBE_OBS + CUBE_OBS_STRIDE * i + 3] / 10 + XYZ_CENTER
+                      for i in range(num_cubes)], axis=2)  # (episodes, steps, cubes, 3)
+    near = np.linalg.norm(cubes - pinch[:, :, None], axis=-1).min(axis=-1) < GRASP_DISTANCE
+    grasping = (obs[..., CONTACT_OBS] >= GRASP_CONTACT) & near
+    path = np.linalg.norm(np.diff(cubes, axis=1), axis=-1).sum(axis=1)  # (episodes, cubes)
+    net = np.linalg.norm(cubes[:, -1] - cubes[:, 0], axis=-1)
+    done = data["oracle/subtask_done"].reshape(num_episodes, steps)
+    success = data["oracle/subtask_success"].reshape(num_episodes, steps)[done]
+    ends = [np.flatnonzero(row) for row in done]
+    lengths = np.concatenate([np.diff(np.r_[-1, e]) for e in ends])
+    stacked = data["oracle/target_pos"].reshape(num_episodes, steps, 3)[..., 2] > 0.03
+    rate = float(success.mean()) if success.size else None  # None, not NaN: manifests are strict JSON
+    return {
+        "episodes": num_episodes, "steps_per_episode": steps,
+        "action_mean": actions.mean(axis=0, dtype=np.float64).round(4).tolist(),
+        "action_std": actions.std(axis=0, dtype=np.float64).round(4).tolist(),
+        "action_clipped_fraction": (np.abs(actions) >= 0.999).mean(axis=0).round(4).tolist(),
+        "subtasks_completed_per_episode": float(done.sum() / num_episodes),
+        "subtask_length_mean": float(lengths.mean()) if lengths.size else None,
+        "subtask_completion_rate": rate,
+        "subtask_completion_stderr": float(np.sqrt(rate * (1 - rate) / success.size)) if success.size else None,
+        "stack_target_fraction": float(stacked.mean()),
+        "cube_path_length_per_episode": float(path.mean()), "cube_path_length_std": float(path.std()),
+        "cube_net_displacement_per_episode": float(net.mean()), "cube_net_displacement_std": float(net.std()),
+        "grasping_fraction": float(grasping.mean()),
+        "grasping_fraction_episode_std": float(grasping.mean(axis=1).std()),
+    }
 
 
 # --- the reference: ogbench's own oracle in its own CPU env ---
@@ -304,7 +348,7 @@ def _reference_env(num_cubes: int, steps_per_episode: int):
 
 
 def collect_reference(num_cubes: int, episode_seeds: Sequence[Sequence[int]], steps_per_episode: int,
-                      with_oracle_info: bool = False) -> dict[str, np.ndarray]:
+                      with_statistics: bool = False) -> dict[str, np.ndarray]:
     """Play episodes from the `ogbench` package's `CubePlanOracle` in its CPU env, one per seed, in OGBench's
     format. Each episode seeds the env and numpy's global generator (which the oracle draws from) from its own
     seed, so the data does not depend on how episodes are spread over worker processes."""
@@ -340,4 +384,4 @@ def collect_reference(num_cubes: int, episode_seeds: Sequence[Sequence[int]], st
     num_episodes = len(episode_seeds)
     shaped = {k: np.asarray(v).reshape(num_episodes, steps_per_episode, *np.shape(v[0])) for k, v in records.items()}
     shaped["oracle/target_block"] = shaped["oracle/target_block"].astype(np.int32)
-    return _finish(shaped, num_episodes, steps_per_episode, with_oracle_info)
+    return _finish(shaped, num_episodes, steps_per_episode, with_statistics)

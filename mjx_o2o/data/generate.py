@@ -82,11 +82,12 @@ def collect_mjx(env, collect_fn, num_episodes: int, steps_per_episode: int, seed
 
 
 def collect_ogbench_cpu(num_cubes: int, num_episodes: int, steps_per_episode: int, seed: int, workers: int,
-                        desc: str) -> dict[str, np.ndarray]:
+                        desc: str, with_statistics: bool = False) -> dict[str, np.ndarray]:
     """Episodes of OGBench's own oracle, episode i seeded by (seed, i), spread over `workers` processes."""
     from envs.manipspace.oracle import collect_reference
 
-    collect_fn = partial(collect_reference, num_cubes, steps_per_episode=steps_per_episode)
+    collect_fn = partial(collect_reference, num_cubes, steps_per_episode=steps_per_episode,
+                         with_statistics=with_statistics)
     seeds = [(seed, i) for i in range(num_episodes)]
     chunk = max(1, min(16, math.ceil(num_episodes / (8 * workers))))
     chunks = [seeds[i:i + chunk] for i in range(0, num_episodes, chunk)]
@@ -150,7 +151,7 @@ def generate_dataset(env_name: str, out_dir: str | Path, seed: int = 0, num_epis
                 **({"physics": physics} if backend == "mjx" else {})}
     settings["config_hash"] = hashlib.sha256(json.dumps(settings, sort_keys=True).encode()).hexdigest()[:16]
     call_seconds: list[float] = []
-    statistics_fn = collector_statistics(spec.env_name(1)) if backend == "mjx" else None
+    statistics_fn = collector_statistics(spec.env_name(1))
     if backend == "mjx":
         batch_size = even_batch_size(num_episodes + settings["val_episodes"], episodes_per_batch)
         env = make(spec.env_name(1), **physics_options(spec.env_name(1), physics, batch_size))
@@ -165,7 +166,8 @@ def generate_dataset(env_name: str, out_dir: str | Path, seed: int = 0, num_epis
                                                                 split_seed, batch_size, desc, call_seconds)
     else:
         collect = lambda episodes, split_seed, desc: collect_ogbench_cpu(
-            OGBENCH_CPU_FAMILIES[spec.family], episodes, steps_per_episode, split_seed, workers, desc)
+            OGBENCH_CPU_FAMILIES[spec.family], episodes, steps_per_episode, split_seed, workers, desc,
+            with_statistics=statistics_fn is not None)
     started = time.perf_counter()  # wall seconds; collection includes the compile (mjx) or the process starts
     stream = collect(num_episodes + settings["val_episodes"], seed, f"generating {spec.dataset_name} ({backend})")
     timing = {"collect_s": round(time.perf_counter() - started, 2)}
