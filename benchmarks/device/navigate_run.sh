@@ -38,9 +38,11 @@ if [ -n "${STAT_EPISODES:-}" ] && [ -z "${RESUME:-}" ]; then
     --out $EXP/navigate-stats.json > $EXP/stats.log 2>&1
   echo "stats rc=$? $(( $(date +%s) - T0 ))s"; tail -n 14 $EXP/stats.log
 fi
+# 1100 episodes as 2 calls of 550: the arena runs far below the GPU's width at the default 220 (5 calls of 1001
+# sequential steps), and the second call gives the rate after the compile
 if [ ! -f $STEM.manifest.json ]; then
   python3 -c "from mjx_o2o.cli import main; main()" data generate --env antsoccer-arena-navigate-v0 --backend mjx \
-    ${DATA_FLAGS:-} > $EXP/data.log 2>&1
+    ${DATA_FLAGS:---episodes-per-batch 550} > $EXP/data.log 2>&1
   echo "data rc=$? $(( $(date +%s) - T0 ))s"; tail -c 400 $EXP/data.log
   cp $STEM.manifest.json $EXP/
   cp $STEM.manifest.json "$OUT/navigate-manifest.json"  # home at once: statistics and rate; the tar has it too
