@@ -13,7 +13,8 @@
 # benchmarks/results/antsoccer-experts/<task>/{expert.json, actor.npz} (~0.3 MB each, so they travel anywhere).
 # Usage, from the repo root on the device (carry [".whl", ".gpu_carry/ogbench_cpu", ".gpu_carry/warp/opt"],
 # plus ".gpu_carry/experts" where experts were carried home rather than kept in git):
-#   [RESUME=--resume] bash benchmarks/device/navigate_run.sh <seconds this call may take>
+#   [RESUME=--resume] [SPEED_S=<s>] bash benchmarks/device/navigate_run.sh <seconds this call may take>
+# SPEED_S keeps that many seconds after training for antsoccer_speed.py's env-steps/s sweep (into exp-nav.tgz).
 set -u
 BUDGET=${1:?seconds}
 T0=$(date +%s)
@@ -48,7 +49,7 @@ if [ ! -f $STEM.manifest.json ]; then
   cp $STEM.manifest.json "$OUT/navigate-manifest.json"  # home at once: statistics and rate; the tar has it too
   check_dataset $EXP $STEM
 fi
-LEFT=$(( BUDGET - ($(date +%s) - T0) - ${MARGIN:-60} ))
+LEFT=$(( BUDGET - ($(date +%s) - T0) - ${MARGIN:-60} - ${SPEED_S:-0} ))
 echo "training for at most ${LEFT}s"
 python3 -c "from mjx_o2o.cli import main; main()" train --agent fql --env antsoccer-arena-navigate-singletask-task1-v0 \
   --seeds ${SEEDS:-0,1} --online-steps 0 --run-group nav --run-name fql --time-limit-s $LEFT --no-progress \
@@ -56,6 +57,11 @@ python3 -c "from mjx_o2o.cli import main; main()" train --agent fql --env antsoc
 echo "train rc=$? $(( $(date +%s) - T0 ))s"
 grep -v "^Module " $(ls -t $EXP/train*.log | head -1) | tail -n 4 | cut -c1-400
 tail -n 3 $EXP/*/*/eval.csv 2>/dev/null | cut -c1-300
+if [ "${SPEED_S:-0}" -gt 0 ]; then  # the arena's env-steps/s at the batch sizes #5 still lacks
+  timeout $SPEED_S python3 benchmarks/antsoccer_speed.py --batches ${BATCHES:-1,64,512,8,2048} \
+    --variants planes/4/8 --budget-s 3 --out-dir $EXP > $EXP/speed.log 2>&1
+  echo "speed rc=$? $(( $(date +%s) - T0 ))s"; grep -v "^Module " $EXP/speed.log | tail -n 8 | cut -c1-300
+fi
 rm -f "$OUT/navigate-manifest.json"
 tar czf "$OUT/exp-nav.tgz" $EXP
 pack_run $CKPT $EXP $STEM "$OUT"
