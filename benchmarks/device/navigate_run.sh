@@ -50,13 +50,17 @@ if [ ! -f $STEM.manifest.json ]; then
   check_dataset $EXP $STEM
 fi
 LEFT=$(( BUDGET - ($(date +%s) - T0) - ${MARGIN:-60} - ${SPEED_S:-0} ))
-echo "training for at most ${LEFT}s"
-python3 -c "from mjx_o2o.cli import main; main()" train --agent fql --env antsoccer-arena-navigate-singletask-task1-v0 \
-  --seeds ${SEEDS:-0,1} --online-steps 0 --run-group nav --run-name fql --time-limit-s $LEFT --no-progress \
-  ${RESUME:-} ${TRAIN_FLAGS:-} > $EXP/train-$(date +%H%M%S).log 2>&1
-echo "train rc=$? $(( $(date +%s) - T0 ))s"
-grep -v "^Module " $(ls -t $EXP/train*.log | head -1) | tail -n 4 | cut -c1-400
-tail -n 3 $EXP/*/*/eval.csv 2>/dev/null | cut -c1-300
+if [ $LEFT -ge ${MIN_TRAIN_S:-90} ]; then  # below that the compile and the step-0 evaluation would be all of it
+  echo "training for at most ${LEFT}s"
+  python3 -c "from mjx_o2o.cli import main; main()" train --agent fql \
+    --env antsoccer-arena-navigate-singletask-task1-v0 --seeds ${SEEDS:-0,1} --online-steps 0 --run-group nav \
+    --run-name fql --time-limit-s $LEFT --no-progress ${RESUME:-} ${TRAIN_FLAGS:-} > $EXP/train-$(date +%H%M%S).log 2>&1
+  echo "train rc=$? $(( $(date +%s) - T0 ))s"
+  grep -v "^Module " $(ls -t $EXP/train*.log | head -1) | tail -n 4 | cut -c1-400
+  tail -n 3 $EXP/*/*/eval.csv 2>/dev/null | cut -c1-300
+else
+  echo "no training: ${LEFT}s left of the call is under MIN_TRAIN_S"
+fi
 if [ "${SPEED_S:-0}" -gt 0 ]; then  # the arena's env-steps/s at the batch sizes #5 still lacks
   timeout $SPEED_S python3 benchmarks/antsoccer_speed.py --batches ${BATCHES:-1,64,512,8,2048} \
     --variants planes/4/8 --budget-s 3 --out-dir $EXP > $EXP/speed.log 2>&1
