@@ -24,7 +24,7 @@ STEM=$MJX_O2O_DATA/cube-double-play-v0
 LOGS=$EXP/logs  # inside the run dirs' tar: $OUT returns 8 files at most, most of them the run's pieces
 mkdir -p "$OUT" $LOGS
 nvidia-smi --query-gpu=name,driver_version --format=csv,noheader
-restore_run $CKPT
+restore_run $CKPT || exit 4
 if [ ! -f $STEM.manifest.json ]; then
   python3 -c "from mjx_o2o.cli import main; main()" data generate --env cube-double-play-v0 --backend mjx \
     --physics warp --episodes-per-batch 1100 ${DATA_FLAGS:-} > $LOGS/data.log 2>&1

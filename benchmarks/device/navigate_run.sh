@@ -27,7 +27,7 @@ EXP=exp/nav
 CKPT=checkpoints/nav/antsoccer-arena-navigate-singletask-task1-v0/fql
 STEM=$MJX_O2O_DATA/antsoccer-arena-navigate-v0
 mkdir -p "$OUT" $EXP $MJX_O2O_EXPERTS
-restore_run $CKPT
+restore_run $CKPT || exit 4
 # experts trained by an earlier call on this machine first, then carried ones, then those kept in git
 for kept in .gpu_carry/experts/*/ benchmarks/results/antsoccer-experts/*/; do
   [ -d "$kept" ] && [ ! -d "$MJX_O2O_EXPERTS/$(basename $kept)" ] && cp -r "$kept" "$MJX_O2O_EXPERTS/"

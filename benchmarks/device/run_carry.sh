@@ -1,11 +1,14 @@
 # Sourced by full_run.sh: a run that outlives its machine. A device machine can be taken back mid-call, and with
 # it the run's checkpoints (sessions 6 and 7). So each call sends the run home: `pack_run` writes the newest
-# checkpoint step, the run dirs and the dataset's checksum as one tar in 15 MiB pieces ($OUT returns files of at
-# most 16 MiB), which `benchmarks/device/keep_run.sh` files into carry folders on the workstation. On a fresh
-# machine `stage_run` (a short call per carry folder) copies the carried pieces to /tmp/rstage, and
-# `restore_run` unpacks them before the run resumes; the dataset is regenerated from its seed, and
+# checkpoint step, the run dirs and the dataset's checksum as one tar in 15 MiB pieces named run.tar.NN-of-MM
+# ($OUT returns files of at most 16 MiB, 8 files and 64 MiB in all; pieces over that wait in $RPENDING for
+# `device/ship_rest.sh`, a short call), which `benchmarks/device/keep_run.sh` files into carry folders on the
+# workstation. On a fresh machine `stage_run` (a short call per carry folder) copies the carried pieces to
+# /tmp/rstage, and `restore_run` unpacks them before the run resumes; the dataset is regenerated from its seed, and
 # `check_dataset` says whether it came out identical (Warp's contact solve may not be bit-deterministic).
 RSTAGE=${RSTAGE:-/tmp/rstage}
+RPENDING=${RPENDING:-/tmp/rpending}  # pieces packed but not yet returned (over what one call returns)
+RETURN_BYTES=${RETURN_BYTES:-67108864}  # all files back from one call together: 64 MiB
 
 dataset_sha() {  # one checksum over every array of the train and val files, in key order
   python3 - "$@" <<'PY'
@@ -22,13 +25,29 @@ PY
 }
 
 pack_run() {  # pack_run <checkpoint dir of the program> <exp dir> <dataset stem> <out dir>
-  local ckpt=$1 exp=$2 stem=$3 out=$4 step
+  local ckpt=$1 exp=$2 stem=$3 out=$4 step count piece
   step=$(ls "$ckpt" 2>/dev/null | grep -E '^[0-9]+$' | sort -n | tail -1)
   if [ -z "$step" ]; then echo "pack_run: no checkpoint step in $ckpt"; return 1; fi
   [ -f "$exp/dataset.sha256" ] || dataset_sha "$stem.npz" "$stem-val.npz" > "$exp/dataset.sha256"
-  tar cf - "$ckpt/$step" "$exp" | split -b 15M -d -a 2 - "$out/run.tar."
-  echo "packed step $step of $ckpt: $(du -ch "$out"/run.tar.* | tail -1 | cut -f1)," \
-    "$(ls "$out"/run.tar.* | wc -l) pieces"
+  rm -rf "$RPENDING" && mkdir -p "$RPENDING"
+  tar cf - "$ckpt/$step" "$exp" | split -b 15M -d -a 2 - "$RPENDING/run.tar."
+  count=$(ls "$RPENDING"/run.tar.* | wc -l)
+  for piece in "$RPENDING"/run.tar.*; do mv "$piece" "$piece-of-$(printf %02d $count)"; done
+  echo "packed step $step of $ckpt: $(du -ch "$RPENDING"/run.tar.* | tail -1 | cut -f1), $count pieces"
+  ship_pending "$out"
+}
+
+ship_pending() {  # ship_pending <out dir>: move waiting pieces into <out> while a call's files fit what returns
+  local out=$1 piece used
+  for piece in $(ls "$RPENDING"/run.tar.* 2>/dev/null | sort); do
+    used=$(find "$out" -maxdepth 1 -type f -printf '%s\n' | awk '{s += $1} END {print s + 0}')
+    if [ $(( used + $(stat -c %s "$piece") )) -gt $RETURN_BYTES ] || [ "$(ls "$out" | wc -l)" -ge 8 ]; then break; fi
+    mv "$piece" "$out"/
+  done
+  if ls "$RPENDING"/run.tar.* >/dev/null 2>&1; then
+    echo "pack_run: $(ls "$RPENDING"/run.tar.* | wc -l) pieces wait on this machine (a call returns 8 files," \
+      "64 MiB in all): bring them home with a short call at once, \`bash benchmarks/device/ship_rest.sh\`"
+  fi
 }
 
 stage_run() {  # in each staging call: copy this call's carried pieces to $RSTAGE
@@ -36,8 +55,12 @@ stage_run() {  # in each staging call: copy this call's carried pieces to $RSTAG
 }
 
 restore_run() {  # restore_run <checkpoint dir of the program>: unpack the staged pieces where the run left them
-  local ckpt=$1
+  local ckpt=$1 count
   if [ -d "$ckpt" ] || ! ls "$RSTAGE"/run.tar.* >/dev/null 2>&1; then return 0; fi
+  count=$(ls "$RSTAGE"/run.tar.* | head -1 | sed 's/.*-of-//')
+  if [ "$(ls "$RSTAGE"/run.tar.* | wc -l)" != "$((10#$count))" ]; then
+    echo "restore_run: $(ls "$RSTAGE"/run.tar.* | wc -l) of $count pieces staged: stage the rest first"; return 1
+  fi
   cat "$RSTAGE"/run.tar.* | tar xf - && echo "restored $(ls "$ckpt") of $ckpt from $RSTAGE"
 }
 
