@@ -212,3 +212,40 @@ def test_speed_knobs_keep_the_updates(pointmass, monkeypatch):
     per_array = params_after(1)
     for other in (flat_unrolled, per_array):
         jax.tree.map(lambda a, b: np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-6), flat_rolled, other)
+
+
+def test_evaluation_stops_early_with_the_numbers_of_full_length_episodes(fql_run):
+    """The evaluation loop ends once every episode is done; it reports what stepping all episodes to the episode
+    length with the same keys reports (the reference rollout below), in fewer steps."""
+    import jax.numpy as jnp
+
+    run, _ = fql_run
+    trainer, states = run.trainer, _final_state(run)
+    keys = jax.random.split(jax.random.PRNGKey(3), len(run.config.seeds))
+
+    def full_length(agent_state, rng):
+        episodes, length = run.config.eval_episodes, trainer.env.episode_length
+        reset_rng, act_rng = jax.random.split(rng)
+        state = trainer.eval_env.reset(jax.random.split(reset_rng, episodes))
+
+        def body(carry, key):
+            state, finished, success, episode_return, steps = carry
+            actions = trainer.agent.act(agent_state, state.obs, key, run.config.eval_deterministic)
+            state = trainer.eval_env.step(state, actions)
+            active = 1.0 - finished
+            success = jnp.where(finished > 0, success, state.metrics["success"])
+            return (state, jnp.maximum(finished, state.done), success, episode_return + active * state.reward,
+                    steps + active), None
+
+        zeros = jnp.zeros(episodes)
+        _, _, success, episode_return, steps = jax.lax.scan(body, (state, zeros, zeros, zeros, zeros),
+                                                            jax.random.split(act_rng, length))[0]
+        return {"eval/success_rate": success.mean(), "eval/episode_return": episode_return.mean(),
+                "eval/episode_length": steps.mean()}
+
+    got = jax.device_get(trainer.evaluate(states.agent, keys))
+    want = jax.device_get(jax.jit(jax.vmap(full_length))(states.agent, keys))
+    assert float(want["eval/success_rate"].mean()) >= 0.6
+    assert float(want["eval/episode_length"].max()) < trainer.env.episode_length  # so the loop stopped early
+    for name in want:
+        np.testing.assert_allclose(got[name], want[name], rtol=1e-6, err_msg=name)

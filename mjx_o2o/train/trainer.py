@@ -193,24 +193,29 @@ class Trainer:
         return jax.lax.scan(body, run, None, length=self.config.log_interval // num_envs)
 
     def _evaluate(self, agent_state: AgentState, rng: jax.Array) -> dict[str, jax.Array]:
-        """`eval_episodes` full episodes in parallel; success is the final step's (OGBench's metric)."""
+        """`eval_episodes` full episodes in parallel; success is the final step's (OGBench's metric). The loop
+        stops once every episode has ended (under the run vmap: every run's), so a policy that succeeds early
+        is evaluated in fewer env steps; the numbers are those of stepping to the episode length."""
         episodes = self.config.eval_episodes
         reset_rng, act_rng = jax.random.split(rng)
         state = self.eval_env.reset(jax.random.split(reset_rng, episodes))
+        step_keys = jax.random.split(act_rng, self.env.episode_length)
         zeros = jnp.zeros(episodes)
 
-        def body(carry, key):
-            state, finished, final_success, episode_return, length = carry
-            actions = self.agent.act(agent_state, state.obs, key, self.config.eval_deterministic)
+        def running(carry):
+            t, _, finished, *_ = carry
+            return (t < self.env.episode_length) & jnp.any(finished == 0)
+
+        def body(carry):
+            t, state, finished, final_success, episode_return, length = carry
+            actions = self.agent.act(agent_state, state.obs, step_keys[t], self.config.eval_deterministic)
             state = self.eval_env.step(state, actions)
             active = 1.0 - finished
             final_success = jnp.where(finished > 0, final_success, state.metrics["success"])
-            carry = (state, jnp.maximum(finished, state.done), final_success,
-                     episode_return + active * state.reward, length + active)
-            return carry, None
+            return (t + 1, state, jnp.maximum(finished, state.done), final_success,
+                    episode_return + active * state.reward, length + active)
 
-        carry, _ = jax.lax.scan(body, (state, zeros, zeros, zeros, zeros),
-                                jax.random.split(act_rng, self.env.episode_length))
-        _, _, final_success, episode_return, length = carry
+        _, _, _, final_success, episode_return, length = jax.lax.while_loop(
+            running, body, (jnp.int32(0), state, zeros, zeros, zeros, zeros))
         return {"eval/success_rate": final_success.mean(), "eval/episode_return": episode_return.mean(),
                 "eval/episode_length": length.mean()}
