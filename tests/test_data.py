@@ -147,3 +147,18 @@ def test_dataset_of_another_env_is_refused(tmp_path, pointmass):
     np.savez(tmp_path / "other.npz", **raw)
     with pytest.raises(DatasetError, match="obs/action dims 6/2 but the env expects 4/2"):
         load_for_env("pointmass", pointmass, dataset_path=tmp_path / "other.npz")
+
+
+def test_the_batch_size_that_shapes_mjx_data_is_in_its_config_hash(tmp_path):
+    """Each collector call's key folds in its first episode, so batches of 2 and of 4 episodes give different
+    data; the manifests' config hashes must tell them apart."""
+    from mjx_o2o.data.generate import generate_dataset
+
+    made = {}
+    for cap in (2, 4):
+        train, _ = generate_dataset("pointmass-noisy-v0", tmp_path / str(cap), num_episodes=3, steps_per_episode=5,
+                                    episodes_per_batch=cap, backend="mjx")
+        made[cap] = read_npz(train), json.loads(train.with_name("pointmass-noisy-v0.manifest.json").read_text())
+    assert [made[cap][1]["episodes_per_batch"] for cap in (2, 4)] == [2, 4]  # 3 + 1 val episodes
+    assert not np.array_equal(made[2][0]["observations"], made[4][0]["observations"])
+    assert made[2][1]["config_hash"] != made[4][1]["config_hash"]

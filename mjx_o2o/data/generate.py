@@ -147,13 +147,14 @@ def generate_dataset(env_name: str, out_dir: str | Path, seed: int = 0, num_epis
     settings = {"generator": f"mjx_o2o.data.generate:{generator}", "version": __version__,
                 "dataset": spec.dataset_name, "env": spec.env_name(1), "seed": seed,
                 "num_episodes": num_episodes, "steps_per_episode": steps_per_episode,
-                "val_episodes": max(1, num_episodes // 10), "backend": backend,
-                **({"physics": physics} if backend == "mjx" else {})}
+                "val_episodes": max(1, num_episodes // 10), "backend": backend}
+    if backend == "mjx":  # each call's key folds in its first episode, so the batch size shapes the data too
+        batch_size = even_batch_size(num_episodes + settings["val_episodes"], episodes_per_batch)
+        settings.update(physics=physics, episodes_per_batch=batch_size)
     settings["config_hash"] = hashlib.sha256(json.dumps(settings, sort_keys=True).encode()).hexdigest()[:16]
     call_seconds: list[float] = []
     statistics_fn = collector_statistics(spec.env_name(1))
     if backend == "mjx":
-        batch_size = even_batch_size(num_episodes + settings["val_episodes"], episodes_per_batch)
         env = make(spec.env_name(1), **physics_options(spec.env_name(1), physics, batch_size))
         collect_fn = collector(spec.env_name(1))
         if spec.collector_needs_experts:
@@ -185,8 +186,7 @@ def generate_dataset(env_name: str, out_dir: str | Path, seed: int = 0, num_epis
         np.savez_compressed(tmp, **arrays)
         tmp.replace(path)
         timing[f"{split}_write_s"] = round(time.perf_counter() - started, 2)
-    extra = {"workers": workers if backend == "ogbench-cpu" else None,
-             "episodes_per_batch": batch_size if backend == "mjx" else None, "timing": timing,
+    extra = {"workers": workers if backend == "ogbench-cpu" else None, "timing": timing,
              **({"statistics": statistics} if statistics else {})}
     manifest_path.write_text(json.dumps({**settings, **extra}, indent=2))
     return train_path, val_path
