@@ -34,11 +34,13 @@ if [ ! -f $STEM.manifest.json ]; then
 fi
 LEFT=$(( BUDGET - ($(date +%s) - T0) - ${MARGIN:-75} ))  # margin: dataset load before the clock, last chunk, save, copy
 echo "training for at most ${LEFT}s"
+progress_start $EXP "$OUT"
 python3 -c "from mjx_o2o.cli import main; main()" train --env cube-double-play-singletask-task1-v0 --agent fql \
   --alpha 300 --seeds ${SEEDS:-0} --physics warp --num-envs ${NUM_ENVS:-250} --eval-episodes 50 --run-group full \
   --run-name fql-warp --time-limit-s $LEFT --no-progress $RESUME ${TRAIN_FLAGS:-} \
   > $LOGS/train${RESUME:+-resume}-$(date +%H%M%S).log 2>&1
 echo "train rc=$? $(( $(date +%s) - T0 ))s"
+progress_stop "$OUT"
 grep -v "^Module " $(ls -t $LOGS/train*.log | head -1) | tail -n 4 | cut -c1-400
 tail -n 3 $EXP/*/*/eval.csv | cut -c1-300
 tar czf "$OUT/exp-full.tgz" $EXP

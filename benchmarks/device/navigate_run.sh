@@ -52,10 +52,12 @@ fi
 LEFT=$(( BUDGET - ($(date +%s) - T0) - ${MARGIN:-60} - ${SPEED_S:-0} ))
 if [ $LEFT -ge ${MIN_TRAIN_S:-90} ]; then  # below that the compile and the step-0 evaluation would be all of it
   echo "training for at most ${LEFT}s"
+  progress_start $EXP "$OUT"
   python3 -c "from mjx_o2o.cli import main; main()" train --agent fql \
     --env antsoccer-arena-navigate-singletask-task1-v0 --seeds ${SEEDS:-0,1} --online-steps 0 --run-group nav \
     --run-name fql --time-limit-s $LEFT --no-progress ${RESUME:-} ${TRAIN_FLAGS:-} > $EXP/train-$(date +%H%M%S).log 2>&1
   echo "train rc=$? $(( $(date +%s) - T0 ))s"
+  progress_stop "$OUT"
   grep -v "^Module " $(ls -t $EXP/train*.log | head -1) | tail -n 4 | cut -c1-400
   tail -n 3 $EXP/*/*/eval.csv 2>/dev/null | cut -c1-300
 else

@@ -71,3 +71,18 @@ check_dataset() {  # check_dataset <exp dir> <dataset stem>: the regenerated dat
   if [ "$now" = "$(cat "$exp/dataset.sha256")" ]; then echo "dataset identical to the run's"; else
     echo "dataset differs from the run's (regenerated: $now): the resumed run trains on the new one"; fi
 }
+
+progress_start() {  # progress_start <exp dir> <out dir>: the run dirs so far as <out>/progress.tgz every $PROGRESS_S
+  # seconds, so a command killed at its limit (at once, pipeline and all, no time to pack) still returns its curves
+  local exp=$1 out=$2
+  ( while sleep ${PROGRESS_S:-30}; do
+      tar czf "$out/progress.tgz.part" "$exp" 2>/dev/null && mv "$out/progress.tgz.part" "$out/progress.tgz"
+    done ) &
+  PROGRESS_PID=$!
+}
+
+progress_stop() {  # progress_stop <out dir>: end the loop (and its sleep or tar) and drop its file: the pack follows
+  kill -STOP $PROGRESS_PID 2>/dev/null; pkill -KILL -P $PROGRESS_PID 2>/dev/null; kill -KILL $PROGRESS_PID 2>/dev/null
+  wait $PROGRESS_PID 2>/dev/null
+  rm -f "$1/progress.tgz" "$1/progress.tgz.part"
+}
