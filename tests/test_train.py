@@ -214,9 +214,9 @@ def test_speed_knobs_keep_the_updates(pointmass, monkeypatch):
         jax.tree.map(lambda a, b: np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-6), flat_rolled, other)
 
 
-def test_evaluation_stops_early_with_the_numbers_of_full_length_episodes(fql_run):
+def test_evaluation_stops_early_with_the_numbers_of_full_length_episodes(fql_run, monkeypatch):
     """The evaluation loop ends once every episode is done; it reports what stepping all episodes to the episode
-    length with the same keys reports (the reference rollout below), in fewer steps."""
+    length with the same keys reports (the reference rollout below), in fewer env steps (counted on the host)."""
     import jax.numpy as jnp
 
     run, _ = fql_run
@@ -243,9 +243,17 @@ def test_evaluation_stops_early_with_the_numbers_of_full_length_episodes(fql_run
         return {"eval/success_rate": success.mean(), "eval/episode_return": episode_return.mean(),
                 "eval/episode_length": steps.mean()}
 
-    got = jax.device_get(trainer.evaluate(states.agent, keys))
     want = jax.device_get(jax.jit(jax.vmap(full_length))(states.agent, keys))
+    env_steps, step = [], trainer.eval_env.step
+
+    def counted_step(state, actions):
+        jax.debug.callback(lambda: env_steps.append(1))
+        return step(state, actions)
+
+    monkeypatch.setattr(trainer.eval_env, "step", counted_step)
+    got = jax.device_get(jax.jit(jax.vmap(trainer._evaluate))(states.agent, keys))
+    assert len(run.config.seeds) == 1  # one run: one callback per loop iteration
     assert float(want["eval/success_rate"].mean()) >= 0.6
-    assert float(want["eval/episode_length"].max()) < trainer.env.episode_length  # so the loop stopped early
+    assert 0 < len(env_steps) < trainer.env.episode_length  # the loop stopped before the episode length
     for name in want:
         np.testing.assert_allclose(got[name], want[name], rtol=1e-6, err_msg=name)
