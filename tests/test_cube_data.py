@@ -181,6 +181,36 @@ def test_ogbench_cpu_data_does_not_depend_on_workers():
         np.testing.assert_array_equal(one[key], two[key])
 
 
+def test_interrupted_reference_generation_goes_on_where_it_stopped(tmp_path, monkeypatch):
+    from envs.manipspace import oracle as oracle_module
+
+    play, played, kill_at = oracle_module.collect_reference, [], [2]
+
+    def play_until_killed(num_cubes, episode_seeds, **kwargs):
+        if len(played) == kill_at[0]:
+            raise KeyboardInterrupt
+        played.extend(i for _, i in episode_seeds)
+        return play(num_cubes, episode_seeds, **kwargs)
+
+    settings = dict(seed=3, num_episodes=3, steps_per_episode=20, backend="ogbench-cpu", workers=1)
+    whole = generate_dataset("cube-single", tmp_path / "whole", **settings)
+    monkeypatch.setattr(oracle_module, "collect_reference", play_until_killed)
+    with pytest.raises(KeyboardInterrupt):  # 4 episodes (3 + 1 val) in chunks of 1: killed in the third
+        generate_dataset("cube-single", tmp_path / "resumed", **settings)
+    assert not list((tmp_path / "resumed").glob("*.npz")) and played == [0, 1]
+    kill_at[0] = None
+    resumed = generate_dataset("cube-single", tmp_path / "resumed", **settings)
+    assert played == [0, 1, 2, 3]  # the second run played only the episodes the first did not finish
+    for ours, reference in zip(resumed, whole):
+        ours, reference = read_npz(ours), read_npz(reference)
+        for key in reference:
+            np.testing.assert_array_equal(ours[key], reference[key])
+    manifest = json.loads((tmp_path / "resumed" / "cube-single-play-v0.manifest.json").read_text())
+    assert manifest["timing"]["resumed_episodes"] == 2
+    files = [sorted(p.name for p in (tmp_path / run).iterdir()) for run in ("resumed", "whole")]
+    assert files[0] == files[1]  # the saved parts are gone once the files are written
+
+
 @pytest.mark.parametrize("num_cubes", [1, 2])
 def test_ogbench_oracle_completes_its_subtasks(num_cubes):
     data = oracle.collect_reference(num_cubes, [(11, i) for i in range(4)], 360, with_statistics=True)

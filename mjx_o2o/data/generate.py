@@ -10,7 +10,8 @@ Backends:
   the fewest calls of at most `episodes_per_batch` split evenly (the last one padded by at most one episode
   per call), so a dataset compiles once.
 - `ogbench-cpu`: the `ogbench` package's own oracle in its own CPU env, in `workers` processes — the reference
-  data (cube families only). Episodes are seeded one by one, so the data does not depend on `workers`.
+  data (cube families only). Episodes are seeded one by one, so the data does not depend on `workers`, and
+  an interrupted run keeps the episodes it played (`.<dataset>.parts-<config hash>/`): the same command goes on.
 - `auto` (default): `mjx` on an accelerator; on a CPU-only machine `ogbench-cpu` where the family has it and
   `ogbench` is installed (one CPU env step costs far less than one MJX step on CPU), else `mjx`.
 """
@@ -23,6 +24,7 @@ import json
 import math
 import multiprocessing
 import os
+import shutil
 import time
 from functools import partial
 from pathlib import Path
@@ -82,28 +84,77 @@ def collect_mjx(env, collect_fn, num_episodes: int, steps_per_episode: int, seed
 
 
 def collect_ogbench_cpu(num_cubes: int, num_episodes: int, steps_per_episode: int, seed: int, workers: int,
-                        desc: str, with_statistics: bool = False) -> dict[str, np.ndarray]:
-    """Episodes of OGBench's own oracle, episode i seeded by (seed, i), spread over `workers` processes."""
+                        desc: str, with_statistics: bool = False,
+                        parts_dir: Path | None = None) -> dict[str, np.ndarray]:
+    """Episodes of OGBench's own oracle, episode i seeded by (seed, i), spread over `workers` processes.
+
+    With `parts_dir`, each finished chunk of episodes is saved there at once and episodes already saved are not
+    played again: a run of hours that is interrupted goes on where it stopped, with any number of workers."""
     from envs.manipspace.oracle import collect_reference
 
     collect_fn = partial(collect_reference, num_cubes, steps_per_episode=steps_per_episode,
                          with_statistics=with_statistics)
-    seeds = [(seed, i) for i in range(num_episodes)]
-    chunk = max(1, min(16, math.ceil(num_episodes / (8 * workers))))
-    chunks = [seeds[i:i + chunk] for i in range(0, num_episodes, chunk)]
-    parts = []
-    with tqdm(total=num_episodes, desc=desc, unit="ep") as bar:
-        if workers == 1:
-            for part in map(collect_fn, chunks):
-                parts.append(part)
-                bar.update(len(part["terminals"]) // steps_per_episode)
+    episodes = saved_episodes(parts_dir, steps_per_episode) if parts_dir else {}
+    missing = [i for i in range(num_episodes) if i not in episodes]
+    chunk = max(1, min(16, math.ceil(len(missing) / (8 * workers))))
+    chunks = [[(seed, i) for i in missing[j:j + chunk]] for j in range(0, len(missing), chunk)]
+
+    def keep(seeds: list, part: dict[str, np.ndarray]) -> None:
+        indices = [i for _, i in seeds]
+        if parts_dir:
+            _save_part(parts_dir, indices, part)
+        for n, i in enumerate(indices):
+            episodes[i] = {k: v[n * steps_per_episode:(n + 1) * steps_per_episode] for k, v in part.items()}
+        bar.update(len(indices))
+
+    with tqdm(total=num_episodes, initial=num_episodes - len(missing), desc=desc, unit="ep") as bar:
+        if workers == 1 or len(chunks) <= 1:
+            for seeds in chunks:
+                keep(seeds, collect_fn(seeds))
         else:
             # 'spawn': the parent has JAX loaded, which must not be forked.
             with multiprocessing.get_context("spawn").Pool(min(workers, len(chunks))) as pool:
-                for part in pool.imap(collect_fn, chunks):
-                    parts.append(part)
-                    bar.update(len(part["terminals"]) // steps_per_episode)
-    return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+                for seeds, part in zip(chunks, pool.imap(collect_fn, chunks)):
+                    keep(seeds, part)
+    return {k: np.concatenate([episodes[i][k] for i in range(num_episodes)]) for k in episodes[0]}
+
+
+def _save_part(parts_dir: Path, indices: list[int], arrays: dict[str, np.ndarray]) -> None:
+    """One chunk's episodes, written whole or not at all (a kill mid-write leaves only a temporary file)."""
+    parts_dir.mkdir(parents=True, exist_ok=True)
+    path = parts_dir / f"episodes-{indices[0]:06d}.npz"
+    tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp.npz")
+    np.savez(tmp, episode_index=np.asarray(indices), **arrays)
+    tmp.replace(path)
+
+
+def _part_paths(parts_dir: Path) -> list[Path]:
+    return sorted(parts_dir.glob("episodes-*.npz")) if parts_dir.is_dir() else []
+
+
+def _read_part(path: Path, keys: tuple[str, ...] | None = None) -> dict[str, np.ndarray]:
+    try:
+        with np.load(path) as part:
+            return {k: part[k] for k in keys or part.files}
+    except Exception as error:
+        raise ValueError(f"{path} is not a readable part of an interrupted generation ({error}); delete it "
+                         "and its episodes are played again.") from error
+
+
+def saved_episode_count(parts_dir: Path) -> int:
+    """How many episodes an interrupted run saved in `parts_dir` (reads only their indices)."""
+    return sum(len(_read_part(path, ("episode_index",))["episode_index"]) for path in _part_paths(parts_dir))
+
+
+def saved_episodes(parts_dir: Path, steps_per_episode: int) -> dict[int, dict[str, np.ndarray]]:
+    """The episodes an interrupted run saved in `parts_dir`, by episode index."""
+    episodes = {}
+    for path in _part_paths(parts_dir):
+        arrays = _read_part(path)
+        indices = arrays.pop("episode_index")
+        for n, i in enumerate(indices.tolist()):
+            episodes[i] = {k: v[n * steps_per_episode:(n + 1) * steps_per_episode] for k, v in arrays.items()}
+    return episodes
 
 
 def collect_rates(call_seconds: list[float], transitions_per_call: int) -> dict:
@@ -165,15 +216,19 @@ def generate_dataset(env_name: str, out_dir: str | Path, seed: int = 0, num_epis
             collect_fn = partial(collect_fn, with_statistics=True)
         collect = lambda episodes, split_seed, desc: collect_mjx(env, collect_fn, episodes, steps_per_episode,
                                                                 split_seed, batch_size, desc, call_seconds)
-    else:
+    else:  # a run of hours: the episodes played so far wait in parts_dir until the files are written
+        parts_dir = out_dir / f".{spec.dataset_name}.parts-{settings['config_hash']}"
+        resumed_episodes = saved_episode_count(parts_dir)
         collect = lambda episodes, split_seed, desc: collect_ogbench_cpu(
             OGBENCH_CPU_FAMILIES[spec.family], episodes, steps_per_episode, split_seed, workers, desc,
-            with_statistics=statistics_fn is not None)
+            with_statistics=statistics_fn is not None, parts_dir=parts_dir)
     started = time.perf_counter()  # wall seconds; collection includes the compile (mjx) or the process starts
     stream = collect(num_episodes + settings["val_episodes"], seed, f"generating {spec.dataset_name} ({backend})")
     timing = {"collect_s": round(time.perf_counter() - started, 2)}
     if backend == "mjx":
         timing.update(collect_rates(call_seconds, batch_size * steps_per_episode))
+    else:  # collect_s covers only the episodes this run played
+        timing["resumed_episodes"] = resumed_episodes
     boundary = num_episodes * steps_per_episode
     # per-step collector info ("<family>/<key>") feeds the statistics, never the files
     statistics = statistics_fn({k: v[:boundary] for k, v in stream.items()}, num_episodes,
@@ -189,4 +244,6 @@ def generate_dataset(env_name: str, out_dir: str | Path, seed: int = 0, num_epis
     extra = {"workers": workers if backend == "ogbench-cpu" else None, "timing": timing,
              **({"statistics": statistics} if statistics else {})}
     manifest_path.write_text(json.dumps({**settings, **extra}, indent=2))
+    if backend == "ogbench-cpu":
+        shutil.rmtree(parts_dir, ignore_errors=True)
     return train_path, val_path
