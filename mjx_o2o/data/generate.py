@@ -108,6 +108,8 @@ def collect_ogbench_cpu(num_cubes: int, num_episodes: int, steps_per_episode: in
         bar.update(len(indices))
 
     with tqdm(total=num_episodes, initial=num_episodes - len(missing), desc=desc, unit="ep") as bar:
+        if episodes:
+            bar.write(f"going on from the {len(episodes)} episodes an interrupted run saved in {parts_dir}")
         if workers == 1 or len(chunks) <= 1:
             for seeds in chunks:
                 keep(seeds, collect_fn(seeds))
