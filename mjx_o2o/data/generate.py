@@ -103,8 +103,7 @@ def collect_ogbench_cpu(num_cubes: int, num_episodes: int, steps_per_episode: in
         indices = [i for _, i in seeds]
         if parts_dir:
             _save_part(parts_dir, indices, part)
-        for n, i in enumerate(indices):
-            episodes[i] = {k: v[n * steps_per_episode:(n + 1) * steps_per_episode] for k, v in part.items()}
+        episodes.update(_by_episode(indices, part, steps_per_episode))
         bar.update(len(indices))
 
     with tqdm(total=num_episodes, initial=num_episodes - len(missing), desc=desc, unit="ep") as bar:
@@ -153,10 +152,15 @@ def saved_episodes(parts_dir: Path, steps_per_episode: int) -> dict[int, dict[st
     episodes = {}
     for path in _part_paths(parts_dir):
         arrays = _read_part(path)
-        indices = arrays.pop("episode_index")
-        for n, i in enumerate(indices.tolist()):
-            episodes[i] = {k: v[n * steps_per_episode:(n + 1) * steps_per_episode] for k, v in arrays.items()}
+        episodes.update(_by_episode(arrays.pop("episode_index").tolist(), arrays, steps_per_episode))
     return episodes
+
+
+def _by_episode(indices: list[int], arrays: dict[str, np.ndarray],
+                steps_per_episode: int) -> dict[int, dict[str, np.ndarray]]:
+    """A chunk's arrays (its episodes back to back) split into one dict of arrays per episode index."""
+    return {i: {k: v[n * steps_per_episode:(n + 1) * steps_per_episode] for k, v in arrays.items()}
+            for n, i in enumerate(indices)}
 
 
 def collect_rates(call_seconds: list[float], transitions_per_call: int) -> dict:
