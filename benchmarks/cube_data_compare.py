@@ -15,6 +15,13 @@ stored observations and the oracle's targets:
   the pinch point.
 
     python benchmarks/cube_data_compare.py --episodes 4 --steps 250 --reference-episodes 50
+
+`--manifests NAME=PATH ...` compares full-size datasets instead, with no rollout: the statistics that
+`mjx-o2o data generate` wrote into each manifest (e.g. the ogbench-cpu reference made on a workstation and the
+mjx dataset a GPU run made), for one scene. Either way the report ends with a markdown table per scene.
+
+    python benchmarks/cube_data_compare.py --manifests ogbench-cpu=ref/cube-double-play-v0.manifest.json \
+        mjx=gpu/cube-double-play-v0.manifest.json --out benchmarks/results/cube-data-compare-full.json
 """
 
 from __future__ import annotations
@@ -47,6 +54,55 @@ def run_reference(num_cubes: int, episodes: int, steps: int, seed: int) -> tuple
     return data, time.time() - started
 
 
+TABLE_ROWS = (("action mean (x, y, z, yaw, grip)", "action_mean"), ("action std", "action_std"),
+              ("clipped fraction", "action_clipped_fraction"), ("sub-tasks per episode",
+                                                                 "subtasks_completed_per_episode"),
+              ("sub-task length (steps)", "subtask_length_mean"), ("sub-task completion", "subtask_completion_rate"),
+              ("completion std. error", "subtask_completion_stderr"),
+              ("steps with a stacking target", "stack_target_fraction"),
+              ("cube path length / episode (m)", "cube_path_length_per_episode"),
+              ("cube net displacement / episode (m)", "cube_net_displacement_per_episode"),
+              ("time grasping", "grasping_fraction"))
+
+
+def markdown_table(entry: dict) -> str:
+    """One scene's statistics, a column per source, as the tables in benchmarks/cube_data.md."""
+    def cell(value) -> str:
+        if isinstance(value, list):
+            return ", ".join(f"{v:.3f}" for v in value)
+        return "n/a" if value is None else f"{value:.3f}"
+
+    names = list(entry)
+    lines = ["| statistic | " + " | ".join(f"{n} ({entry[n]['episodes']} × {entry[n]['steps_per_episode']})"
+                                           for n in names) + " |",
+             "|---|" + "---|" * len(names)]
+    lines += [f"| {label} | " + " | ".join(cell(entry[n].get(key)) for n in names) + " |" for label, key in TABLE_ROWS]
+    return "\n".join(lines)
+
+
+def read_manifests(pairs: list[str]) -> tuple[str, dict]:
+    """`NAME=PATH` manifests of one dataset -> (its name, {NAME: statistics + where they came from})."""
+    entry, datasets = {}, set()
+    for pair in pairs:
+        name, sep, path = pair.partition("=")
+        if not sep or not name:
+            sys.exit(f"error: --manifests takes NAME=PATH pairs, got {pair!r}.")
+        try:
+            manifest = json.loads(Path(path).read_text())
+        except (OSError, json.JSONDecodeError) as err:
+            sys.exit(f"error: cannot read the manifest {path}: {err}.")
+        if "statistics" not in manifest:
+            sys.exit(f"error: {path} has no statistics: it was written before `data generate` recorded them, or "
+                     "by a collector without them; regenerate that dataset with this version.")
+        datasets.add(manifest["dataset"])
+        source = {k: manifest.get(k) for k in ("backend", "physics", "seed", "config_hash", "workers", "version")}
+        entry[name] = {**manifest["statistics"], "wall_s": manifest["timing"]["collect_s"],
+                       "resumed_episodes": manifest["timing"].get("resumed_episodes"), "manifest": path, **source}
+    if len(datasets) != 1:
+        sys.exit(f"error: the manifests are of different datasets ({', '.join(sorted(datasets))}); compare one.")
+    return datasets.pop(), entry
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--scenes", default="cube-single,cube-double")
@@ -55,6 +111,8 @@ def main() -> None:
     parser.add_argument("--reference-episodes", type=int, default=50,
                         help="episodes of the larger ogbench-cpu sample (0: none)")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--manifests", nargs="+", metavar="NAME=PATH",
+                        help="compare these datasets' manifest statistics; no rollout")
     parser.add_argument("--out", default=str(RESULTS / "cube-data-compare.json"))
     parser.add_argument("--overwrite", action="store_true")
     args = parser.parse_args()
@@ -65,7 +123,11 @@ def main() -> None:
     report = {"date": datetime.datetime.now().isoformat(timespec="seconds"),
               "command": " ".join(["python"] + sys.argv), "device": jax.devices()[0].device_kind,
               "jax": jax.__version__, "scenes": {}}
-    for scene in args.scenes.split(","):
+    if args.manifests:
+        dataset, entry = read_manifests(args.manifests)
+        report["scenes"][dataset.removesuffix("-play-v0")] = entry
+        del report["device"], report["jax"]  # nothing ran here
+    for scene in [] if args.manifests else args.scenes.split(","):
         num_cubes = envs.make(scene).num_cubes
         entry = report["scenes"][scene] = {}
         runs = [("ogbench-cpu", lambda: run_reference(num_cubes, args.episodes, args.steps, args.seed)),
@@ -80,6 +142,10 @@ def main() -> None:
             print(scene, name, json.dumps(entry[name]), flush=True)
             out.parent.mkdir(parents=True, exist_ok=True)
             out.write_text(json.dumps(report, indent=2))
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(report, indent=2))
+    for scene, entry in report["scenes"].items():
+        print(f"\n**{scene}** ({out})\n\n{markdown_table(entry)}")
 
 
 if __name__ == "__main__":

@@ -232,6 +232,36 @@ def test_mjx_files_are_ogbench_format(mjx_files):
     assert stats["grasping_fraction"] > 0.1 and stats["cube_path_length_per_episode"] > 0.05
 
 
+def test_backends_compare_from_their_manifests(mjx_files, tmp_path):
+    """benchmarks/cube_data_compare.py --manifests: the full-size comparison, from what each run recorded."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    generate_dataset("cube-single", tmp_path, seed=5, num_episodes=2, steps_per_episode=MJX_STEPS,
+                     backend="ogbench-cpu", workers=1)
+    manifests = {"ogbench-cpu": tmp_path / "cube-single-play-v0.manifest.json",
+                 "mjx": mjx_files[0].with_name("cube-single-play-v0.manifest.json")}
+    script = Path(__file__).resolve().parents[1] / "benchmarks" / "cube_data_compare.py"
+    out = tmp_path / "compare.json"
+    done = subprocess.run([sys.executable, str(script), "--out", str(out), "--manifests",
+                           *(f"{name}={path}" for name, path in manifests.items())],
+                          capture_output=True, text=True, check=True)
+    entry = json.loads(out.read_text())["scenes"]["cube-single"]
+    for name, path in manifests.items():
+        statistics = json.loads(path.read_text())["statistics"]
+        assert {k: entry[name][k] for k in statistics} == statistics and entry[name]["manifest"] == str(path)
+    grasping = [f"{entry[name]['grasping_fraction']:.3f}" for name in manifests]
+    assert f"| time grasping | {grasping[0]} | {grasping[1]} |" in done.stdout
+    assert f"| statistic | ogbench-cpu (2 × {MJX_STEPS}) | mjx (2 × {MJX_STEPS}) |" in done.stdout
+    bare = tmp_path / "old.manifest.json"
+    bare.write_text(json.dumps({k: v for k, v in json.loads(manifests["mjx"].read_text()).items()
+                                if k != "statistics"}))
+    refused = subprocess.run([sys.executable, str(script), "--out", str(tmp_path / "again.json"), "--manifests",
+                              f"old={bare}"], capture_output=True, text=True)
+    assert refused.returncode != 0 and "has no statistics" in refused.stderr and "regenerate" in refused.stderr
+
+
 def test_mjx_oracle_lifts_the_cube_toward_its_target(mjx_play):
     data = mjx_play
     assert data["observations"].shape == (MJX_EPISODES * MJX_STEPS, 28)
