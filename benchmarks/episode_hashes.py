@@ -6,6 +6,12 @@ a full dataset) instead of moving hundreds of MB.
 
     python benchmarks/episode_hashes.py data/cube-double-play-v0.npz --episodes 480 > hashes.json
     python benchmarks/episode_hashes.py data/cube-double-play-v0.npz --compare other-hashes.json
+
+`--replay 0,1,287,288` plays those episodes again with OGBench's oracle (ogbench-cpu datasets only; episodes
+past the training split are the `-val` file's) and checks they equal the file's: e.g. that a dataset made
+across an interruption (`timing.resumed_episodes`) is the one an uninterrupted run makes.
+
+    python benchmarks/episode_hashes.py data/cube-double-play-v0.npz --replay 0,287,288,1099
 """
 
 from __future__ import annotations
@@ -14,8 +20,12 @@ import argparse
 import hashlib
 import json
 import sys
+import time
+from pathlib import Path
 
 import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 KEYS = ("observations", "actions", "terminals", "qpos", "qvel")
 
@@ -38,12 +48,40 @@ def episode_hashes(path: str, episodes: int | None = None) -> list[str]:
     return hashes
 
 
+def replay_matches(path: str, episode_ids: list[int], seed: int) -> dict[int, bool]:
+    """Play `episode_ids` of an ogbench-cpu dataset again (episode i is seeded (seed, i)) and compare each."""
+    from envs.manipspace import oracle
+
+    files = []
+    for name in (path, path.removesuffix(".npz") + "-val.npz"):
+        with np.load(name) as file:
+            files.append({k: file[k] for k in KEYS})
+    steps = int(np.flatnonzero(files[0]["terminals"])[0]) + 1
+    train_episodes = len(files[0]["terminals"]) // steps
+    num_cubes = (files[0]["observations"].shape[1] - oracle.CUBE_OBS) // oracle.CUBE_OBS_STRIDE
+    played = oracle.collect_reference(num_cubes, [(seed, i) for i in episode_ids], steps)
+    matches = {}
+    for j, episode in enumerate(episode_ids):
+        file, row = (files[0], episode) if episode < train_episodes else (files[1], episode - train_episodes)
+        matches[episode] = all(np.array_equal(played[k][j * steps:(j + 1) * steps],
+                                              file[k][row * steps:(row + 1) * steps]) for k in KEYS)
+    return matches
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("path")
     parser.add_argument("--episodes", type=int, help="only the first N episodes")
     parser.add_argument("--compare", help="a JSON hash list (this script's output) to check against")
+    parser.add_argument("--replay", help="comma-separated episode indices to play again and compare")
+    parser.add_argument("--seed", type=int, default=0, help="the dataset's seed (its manifest's), for --replay")
     args = parser.parse_args()
+    if args.replay:
+        started = time.time()
+        matches = replay_matches(args.path, [int(i) for i in args.replay.split(",")], args.seed)
+        print(json.dumps({"identical": {str(k): v for k, v in matches.items()},
+                          "replay_s": round(time.time() - started, 1)}))
+        sys.exit(0 if all(matches.values()) else 1)
     if not args.compare:
         print(json.dumps({"path": args.path, "hashes": episode_hashes(args.path, args.episodes)}))
         return
