@@ -211,6 +211,28 @@ def test_interrupted_reference_generation_goes_on_where_it_stopped(tmp_path, mon
     assert files[0] == files[1]  # the saved parts are gone once the files are written
 
 
+def test_episode_hashes_tell_same_data_from_other(tmp_path):
+    """benchmarks/episode_hashes.py: a file's episodes replayed equal it; another seed's and an edited file don't."""
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    train, _ = generate_dataset("cube-single", tmp_path, seed=4, num_episodes=2, steps_per_episode=20,
+                                backend="ogbench-cpu", workers=1)
+    script = [sys.executable, str(Path(__file__).resolve().parents[1] / "benchmarks" / "episode_hashes.py")]
+    run = lambda *args: subprocess.run([*script, str(train), *args], capture_output=True, text=True)
+    replayed = run("--replay", "1,2", "--seed", "4")  # 2 is the -val file's episode
+    assert replayed.returncode == 0 and json.loads(replayed.stdout)["identical"] == {"1": True, "2": True}
+    assert run("--replay", "0", "--seed", "5").returncode == 1
+    (tmp_path / "hashes.json").write_text(run().stdout)
+    assert json.loads(run("--compare", str(tmp_path / "hashes.json")).stdout)["identical"] == 2
+    arrays = read_npz(train)
+    arrays["actions"][25] += 0.01  # episode 1
+    np.savez(train, **arrays)
+    edited = run("--compare", str(tmp_path / "hashes.json"))
+    assert edited.returncode == 1 and json.loads(edited.stdout)["first_differing"] == [1]
+
+
 @pytest.mark.parametrize("num_cubes", [1, 2])
 def test_ogbench_oracle_completes_its_subtasks(num_cubes):
     data = oracle.collect_reference(num_cubes, [(11, i) for i in range(4)], 360, with_statistics=True)
