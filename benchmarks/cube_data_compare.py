@@ -121,32 +121,30 @@ def main() -> None:
     if out.exists() and not args.overwrite:
         sys.exit(f"error: {out} exists; pass --overwrite to replace it or --out another file.")
     report = {"date": datetime.datetime.now().isoformat(timespec="seconds"),
-              "command": " ".join(["python"] + sys.argv), "device": jax.devices()[0].device_kind,
-              "jax": jax.__version__, "scenes": {}}
-    if args.manifests:
-        dataset, entry = read_manifests(args.manifests)
-        report["scenes"][dataset.removesuffix("-play-v0")] = entry
-        del report["device"], report["jax"]  # nothing ran here
-    for scene in [] if args.manifests else args.scenes.split(","):
-        num_cubes = envs.make(scene).num_cubes
-        entry = report["scenes"][scene] = {}
-        runs = [("ogbench-cpu", lambda: run_reference(num_cubes, args.episodes, args.steps, args.seed)),
-                ("mjx", lambda: run_mjx(scene, args.episodes, args.steps, args.seed))]
-        if args.reference_episodes:
-            runs.append(("ogbench-cpu-large", lambda: run_reference(num_cubes, args.reference_episodes, args.steps,
-                                                                    args.seed + 1)))
-        for name, run in runs:
-            data, seconds = run()
-            episodes = len(data["terminals"]) // args.steps
-            entry[name] = {**oracle.dataset_statistics(data, episodes, args.steps), "wall_s": round(seconds, 1)}
-            print(scene, name, json.dumps(entry[name]), flush=True)
-            out.parent.mkdir(parents=True, exist_ok=True)
-            out.write_text(json.dumps(report, indent=2))
+              "command": " ".join(["python"] + sys.argv)}
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(report, indent=2))
+    if args.manifests:  # nothing runs here: the numbers are the manifests'
+        dataset, entry = read_manifests(args.manifests)
+        report["scenes"] = {dataset.removesuffix("-play-v0"): entry}
+        out.write_text(json.dumps(report, indent=2))
+    else:
+        report.update(device=jax.devices()[0].device_kind, jax=jax.__version__, scenes={})
+        for scene in args.scenes.split(","):
+            num_cubes = envs.make(scene).num_cubes
+            entry = report["scenes"][scene] = {}
+            runs = [("ogbench-cpu", lambda: run_reference(num_cubes, args.episodes, args.steps, args.seed)),
+                    ("mjx", lambda: run_mjx(scene, args.episodes, args.steps, args.seed))]
+            if args.reference_episodes:
+                runs.append(("ogbench-cpu-large", lambda: run_reference(num_cubes, args.reference_episodes,
+                                                                        args.steps, args.seed + 1)))
+            for name, run in runs:
+                data, seconds = run()
+                episodes = len(data["terminals"]) // args.steps
+                entry[name] = {**oracle.dataset_statistics(data, episodes, args.steps), "wall_s": round(seconds, 1)}
+                print(scene, name, json.dumps(entry[name]), flush=True)
+                out.write_text(json.dumps(report, indent=2))  # after every run: a long command keeps what it did
     for scene, entry in report["scenes"].items():
         print(f"\n**{scene}** ({out})\n\n{markdown_table(entry)}")
-
 
 if __name__ == "__main__":
     main()

@@ -30,13 +30,24 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 KEYS = ("observations", "actions", "terminals", "qpos", "qvel")
 
 
+def read_dataset(path: str) -> dict[str, np.ndarray]:
+    """The file's arrays, validated by the project's loader (a missing or corrupt file exits naming the fix)."""
+    from mjx_o2o.data.datasets import DatasetError, read_npz
+
+    try:
+        arrays = read_npz(path)
+    except DatasetError as err:
+        sys.exit(f"error: {err}")
+    missing = [k for k in KEYS if k not in arrays]
+    if missing:
+        sys.exit(f"error: {path} lacks {', '.join(missing)}; the hashes cover the stored states too, so pass a file "
+                 "that has them (both backends write them).")
+    return arrays
+
+
 def episode_hashes(path: str, episodes: int | None = None) -> list[str]:
     """Hash of each episode's rows of every array, episode boundaries from `terminals`."""
-    with np.load(path) as file:
-        missing = [k for k in KEYS if k not in file.files]
-        if missing:
-            sys.exit(f"error: {path} lacks {', '.join(missing)}; is it an OGBench-format dataset file?")
-        arrays = {k: file[k] for k in KEYS}
+    arrays = read_dataset(path)
     ends = np.flatnonzero(arrays["terminals"]) + 1
     starts = np.r_[0, ends[:-1]]
     hashes = []
@@ -52,10 +63,7 @@ def replay_matches(path: str, episode_ids: list[int], seed: int) -> dict[int, bo
     """Play `episode_ids` of an ogbench-cpu dataset again (episode i is seeded (seed, i)) and compare each."""
     from envs.manipspace import oracle
 
-    files = []
-    for name in (path, path.removesuffix(".npz") + "-val.npz"):
-        with np.load(name) as file:
-            files.append({k: file[k] for k in KEYS})
+    files = [read_dataset(path), read_dataset(path.removesuffix(".npz") + "-val.npz")]
     steps = int(np.flatnonzero(files[0]["terminals"])[0]) + 1
     train_episodes = len(files[0]["terminals"]) // steps
     num_cubes = (files[0]["observations"].shape[1] - oracle.CUBE_OBS) // oracle.CUBE_OBS_STRIDE
@@ -85,7 +93,7 @@ def main() -> None:
     if not args.compare:
         print(json.dumps({"path": args.path, "hashes": episode_hashes(args.path, args.episodes)}))
         return
-    theirs = json.load(open(args.compare))["hashes"]
+    theirs = json.loads(Path(args.compare).read_text())["hashes"]
     ours = episode_hashes(args.path, args.episodes or len(theirs))
     count = min(len(ours), len(theirs))
     differ = [i for i in range(count) if ours[i] != theirs[i]]

@@ -6,6 +6,9 @@ generated files); everything else is cheap.
 """
 
 import json
+import subprocess
+import sys
+from pathlib import Path
 
 import jax
 import jax.numpy as jnp
@@ -19,6 +22,12 @@ from mjx_o2o.data.generate import generate_dataset
 
 MJX_EPISODES, MJX_STEPS = 2, 60
 XYZ_CENTER = np.array([0.425, 0.0, 0.0])
+BENCHMARKS = Path(__file__).resolve().parents[1] / "benchmarks"
+
+
+def run_benchmark(script: str, *args) -> subprocess.CompletedProcess:
+    """A benchmarks/ script as a user runs it, its output captured."""
+    return subprocess.run([sys.executable, str(BENCHMARKS / script), *map(str, args)], capture_output=True, text=True)
 
 
 @pytest.fixture(scope="module")
@@ -213,14 +222,9 @@ def test_interrupted_reference_generation_goes_on_where_it_stopped(tmp_path, mon
 
 def test_episode_hashes_tell_same_data_from_other(tmp_path):
     """benchmarks/episode_hashes.py: a file's episodes replayed equal it; another seed's and an edited file don't."""
-    import subprocess
-    import sys
-    from pathlib import Path
-
     train, _ = generate_dataset("cube-single", tmp_path, seed=4, num_episodes=2, steps_per_episode=20,
                                 backend="ogbench-cpu", workers=1)
-    script = [sys.executable, str(Path(__file__).resolve().parents[1] / "benchmarks" / "episode_hashes.py")]
-    run = lambda *args: subprocess.run([*script, str(train), *args], capture_output=True, text=True)
+    run = lambda *args: run_benchmark("episode_hashes.py", train, *args)
     replayed = run("--replay", "1,2", "--seed", "4")  # 2 is the -val file's episode
     assert replayed.returncode == 0 and json.loads(replayed.stdout)["identical"] == {"1": True, "2": True}
     assert run("--replay", "0", "--seed", "5").returncode == 1
@@ -256,19 +260,14 @@ def test_mjx_files_are_ogbench_format(mjx_files):
 
 def test_backends_compare_from_their_manifests(mjx_files, tmp_path):
     """benchmarks/cube_data_compare.py --manifests: the full-size comparison, from what each run recorded."""
-    import subprocess
-    import sys
-    from pathlib import Path
-
     generate_dataset("cube-single", tmp_path, seed=5, num_episodes=2, steps_per_episode=MJX_STEPS,
                      backend="ogbench-cpu", workers=1)
     manifests = {"ogbench-cpu": tmp_path / "cube-single-play-v0.manifest.json",
                  "mjx": mjx_files[0].with_name("cube-single-play-v0.manifest.json")}
-    script = Path(__file__).resolve().parents[1] / "benchmarks" / "cube_data_compare.py"
     out = tmp_path / "compare.json"
-    done = subprocess.run([sys.executable, str(script), "--out", str(out), "--manifests",
-                           *(f"{name}={path}" for name, path in manifests.items())],
-                          capture_output=True, text=True, check=True)
+    done = run_benchmark("cube_data_compare.py", "--out", out, "--manifests",
+                         *(f"{name}={path}" for name, path in manifests.items()))
+    assert done.returncode == 0, done.stderr
     entry = json.loads(out.read_text())["scenes"]["cube-single"]
     for name, path in manifests.items():
         statistics = json.loads(path.read_text())["statistics"]
@@ -279,8 +278,7 @@ def test_backends_compare_from_their_manifests(mjx_files, tmp_path):
     bare = tmp_path / "old.manifest.json"
     bare.write_text(json.dumps({k: v for k, v in json.loads(manifests["mjx"].read_text()).items()
                                 if k != "statistics"}))
-    refused = subprocess.run([sys.executable, str(script), "--out", str(tmp_path / "again.json"), "--manifests",
-                              f"old={bare}"], capture_output=True, text=True)
+    refused = run_benchmark("cube_data_compare.py", "--out", tmp_path / "again.json", "--manifests", f"old={bare}")
     assert refused.returncode != 0 and "has no statistics" in refused.stderr and "regenerate" in refused.stderr
 
 
