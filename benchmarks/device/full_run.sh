@@ -1,9 +1,11 @@
 #!/bin/bash
-# A full-budget FQL run on cube-double (500K offline + 100K online, $SEEDS (default 0; 0,1 = one program), 250 envs,
-# MuJoCo Warp physics) across 10-minute device calls: the first call generates the dataset and starts the run,
-# each later call (same warm machine) resumes it. The 1000 + 100 episodes run as one collector call.
+# A full-budget run (500K offline + 100K online, $SEEDS (default 0; 0,1 = one program), 250 envs, MuJoCo Warp
+# physics) across 10-minute device calls: the first call generates the dataset and starts the run, each later call
+# (same warm machine) resumes it. The 1000 + 100 episodes run as one collector call. FQL (alpha 300) on cube-double
+# by default; AGENT, AGENT_FLAGS (that agent's own flags, e.g. "--expectile 0.9 --offline-data -1"), TASK_ENV
+# (cube-single-play-singletask-task2-v0, ...) and PHYSICS (jax: no Warp staging) pick other runs for issue #6.
 # Usage, from the repo root on the device:
-#   SEEDS=0 bash benchmarks/device/full_run.sh <seconds this call may take> [--resume]
+#   SEEDS=0 [AGENT=ifql AGENT_FLAGS=...] bash benchmarks/device/full_run.sh <seconds this call may take> [--resume]
 # Needs wheels + warp (benchmarks/device/setup.sh). Copies the run dirs with the logs and the manifest (one tar: $OUT
 # returns files at most two folders down) to $OUT, and the run itself in pieces (run_carry.sh), so a machine taken
 # back mid-call loses only that call: a fresh machine resumes from the pieces (benchmarks/device.md).
@@ -18,16 +20,22 @@ source ${SETUP:-benchmarks/device/setup.sh}
 source benchmarks/device/run_carry.sh
 export MJX_O2O_DATA=${MJX_O2O_DATA:-/tmp/mjxdata}
 OUT=${OUT:-/tmp/out}
-CKPT=checkpoints/full/cube-double-play-singletask-task1-v0/fql-warp
+AGENT=${AGENT:-fql}
+[ "$AGENT" = fql ] && AGENT_FLAGS=${AGENT_FLAGS:---alpha 300}
+TASK_ENV=${TASK_ENV:-cube-double-play-singletask-task1-v0}
+DATASET=${TASK_ENV/-singletask-task?/}
+PHYSICS=${PHYSICS:-warp}
+RUN_NAME=$AGENT-$PHYSICS
+CKPT=checkpoints/full/$TASK_ENV/$RUN_NAME
 EXP=exp/full
-STEM=$MJX_O2O_DATA/cube-double-play-v0
+STEM=$MJX_O2O_DATA/$DATASET
 LOGS=$EXP/logs  # inside the run dirs' tar: $OUT returns 8 files at most, most of them the run's pieces
 mkdir -p "$OUT" $LOGS
 nvidia-smi --query-gpu=name,driver_version --format=csv,noheader
 restore_run $CKPT || exit 4
 if [ ! -f $STEM.manifest.json ]; then
-  python3 -c "from mjx_o2o.cli import main; main()" data generate --env cube-double-play-v0 --backend mjx \
-    --physics warp --episodes-per-batch 1100 ${DATA_FLAGS:-} > $LOGS/data.log 2>&1
+  python3 -c "from mjx_o2o.cli import main; main()" data generate --env $DATASET --backend mjx \
+    --physics $PHYSICS --episodes-per-batch 1100 ${DATA_FLAGS:-} > $LOGS/data.log 2>&1
   echo "data rc=$? $(( $(date +%s) - T0 ))s"; tail -c 600 $LOGS/data.log
   cp $STEM.manifest.json $LOGS/
   check_dataset $EXP $STEM
@@ -35,9 +43,9 @@ fi
 LEFT=$(( BUDGET - ($(date +%s) - T0) - ${MARGIN:-75} ))  # margin: dataset load before the clock, last chunk, save, copy
 echo "training for at most ${LEFT}s"
 progress_start $EXP "$OUT"
-python3 -c "from mjx_o2o.cli import main; main()" train --env cube-double-play-singletask-task1-v0 --agent fql \
-  --alpha 300 --seeds ${SEEDS:-0} --physics warp --num-envs ${NUM_ENVS:-250} --eval-episodes 50 --run-group full \
-  --run-name fql-warp --time-limit-s $LEFT --no-progress $RESUME ${TRAIN_FLAGS:-} \
+python3 -c "from mjx_o2o.cli import main; main()" train --env $TASK_ENV --agent $AGENT \
+  ${AGENT_FLAGS:-} --seeds ${SEEDS:-0} --physics $PHYSICS --num-envs ${NUM_ENVS:-250} --eval-episodes 50 \
+  --run-group full --run-name $RUN_NAME --time-limit-s $LEFT --no-progress $RESUME ${TRAIN_FLAGS:-} \
   > $LOGS/train${RESUME:+-resume}-$(date +%H%M%S).log 2>&1
 echo "train rc=$? $(( $(date +%s) - T0 ))s"
 progress_stop "$OUT"
