@@ -157,6 +157,18 @@ def test_resume_is_bit_for_bit(tmp_path):
         Run(_config(tmp_path / "b", resume=True, **settings)).run()
 
 
+def test_a_limit_reached_at_the_end_of_the_offline_phase_stops_at_the_bridge(tmp_path):
+    """A device call's budget must not run on into the online phase's compile: the run stops at the bridge."""
+    settings = dict(agent="sacbc", offline_steps=500, online_steps=500, save_interval=500, eval_episodes=2)
+    timed_out = Run(_config(tmp_path, time_limit_s=1e-6, **settings))
+    assert timed_out.run().final_eval == []
+    assert Checkpointer(timed_out.checkpoint_dir).latest_step() == 500
+    assert [r["phase"] for r in _eval_rows(timed_out.run_dirs[0])] == ["offline", "offline"]
+    finished = Run(_config(tmp_path, resume=True, run_name=timed_out.checkpoint_dir.name, **settings))
+    assert [r["phase"] for r in finished.run().final_eval] == ["online"]
+    assert Checkpointer(finished.checkpoint_dir).latest_step() == 1000
+
+
 def test_existing_runs_are_never_overwritten(tmp_path, monkeypatch):
     settings = dict(agent="fql", offline_steps=500, online_steps=0, save_interval=500)
     first = Run(_config(tmp_path, **settings))

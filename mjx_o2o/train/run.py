@@ -236,7 +236,8 @@ class Run:
         if not bridged:
             states = trainer.shard(trainer.seed_online_buffer(states, self.run_seeds))
             bridged = True
-            if save(states, True):
+            # out of time on the offline phase's last chunk: stop here, before the online phase compiles
+            if save(states, True, out_of_time()):
                 return stopped()
 
         while _steps(states)[1] < cfg.online_steps:
