@@ -8,8 +8,6 @@ CUDA-graph command buffers around the whole `lax.scan`):
 - Adam on one raveled parameter vector (the agents' `common.make_optimizer`, one fused update) against Adam per
   parameter array (`optax.adam`), the `leaf` option of a case;
 - the 10-step Euler flow of the distillation target as a nested device loop or unrolled (the `flow` option);
-- the critic's 3 calls and the one-step policy's 2 calls of an update as one batched call each (`batched`:
-  fql.Config.batch_network_calls, fewer and larger kernels);
 - XLA's own cost analysis of one update: FLOPs and bytes accessed, hence the time one update would take at
   the card's peak FLOP rate and memory bandwidth (the floor), against the measured time;
 - with the `prof` option, a profiler trace of one timed call: kernels per update, the device's busy time per
@@ -45,7 +43,7 @@ from mjx_o2o.data import buffer as replay  # noqa: E402
 from mjx_o2o.train.trainer import offline_updates  # noqa: E402
 
 RAVELED_ADAM = common.make_optimizer  # the agents' optimiser; the `leaf` cases swap in per-array Adam
-CASE_OPTIONS = {"leaf", "flow", "batched", "prof"}
+CASE_OPTIONS = {"leaf", "flow", "prof"}
 
 # Dense fp32 (TF32 tensor-core) peak and HBM bandwidth of the cards the device tool lends.
 CARD_PEAKS = {"NVIDIA H100 80GB HBM3": {"tf32_flops": 494e12, "fp32_flops": 67e12, "hbm_bytes_s": 3.35e12},
@@ -93,8 +91,7 @@ def measure(num_runs: int, batch_size: int, unroll: int, options: set[str], upda
     fql.euler_flow = functools.partial(networks.euler_flow, unroll="flow" in options)
     agent = get_agent("fql")
     config = configs.agent_config("fql", "cube-double", overrides={
-        "hidden_dims": CUBE_DOUBLE["hidden_dims"], "batch_size": batch_size,
-        "batch_network_calls": "batched" in options})
+        "hidden_dims": CUBE_DOUBLE["hidden_dims"], "batch_size": batch_size})
     keys = jax.random.split(jax.random.PRNGKey(0), num_runs)
     states = jax.vmap(lambda k: agent.init(k, CUBE_DOUBLE["obs_size"], CUBE_DOUBLE["action_size"], config))(keys)
     chunk = jax.jit(jax.vmap(lambda s, r, d: offline_updates(agent, s, r, d, batch_size, updates, unroll),
@@ -105,7 +102,7 @@ def measure(num_runs: int, batch_size: int, unroll: int, options: set[str], upda
         replay.sample(data, keys[0], batch_size), keys[0]).compile().cost_analysis()
     single = single[0] if isinstance(single, list) else single
     entry = {"runs": num_runs, "batch_size": batch_size, "unroll": unroll, "flat_adam": "leaf" not in options,
-             "flow_unrolled": "flow" in options, "batched_calls": "batched" in options, "updates_per_call": updates,
+             "flow_unrolled": "flow" in options, "updates_per_call": updates,
              "compile_s": round(compile_s, 2), "seconds_per_update_per_run": best / updates,
              "updates_per_s_per_run": round(updates / best, 1),
              "updates_per_s_total": round(num_runs * updates / best, 1),
@@ -130,8 +127,7 @@ def main() -> None:
     cases = [case.split("/") for case in args.cases.split(",")]
     for fields in cases:
         if len(fields) < 3 or not all(v.isdigit() for v in fields[:3]) or set(fields[3:]) - CASE_OPTIONS:
-            parser.error(f"case {'/'.join(fields)!r}: runs/batch/unroll, optionally followed by options of "
-                         f"{sorted(CASE_OPTIONS)}")
+            parser.error(f"case {'/'.join(fields)!r}: runs/batch/unroll, optionally followed by /leaf, /flow, /prof")
     updates, repeats, size = (20, 1, 10_000) if args.quick else (1000, 3, 1_000_000)
     data = replay.from_arrays(synthetic_data(CUBE_DOUBLE["obs_size"], CUBE_DOUBLE["action_size"], size))
     card = jax.devices()[0].device_kind

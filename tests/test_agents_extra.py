@@ -1,6 +1,5 @@
 """IFQL, DSRL and QSM on CPU: losses fall, acting is jit/vmap-able and bounded, each agent's special piece does what
-it says (best-of-N, DDPM schedule and sampler, DSRL's entropy target), and each learns the point-mass task; and
-FQL's batched network calls give the updates that separate calls give."""
+it says (best-of-N, DDPM schedule and sampler, DSRL's entropy target), and each learns the point-mass task."""
 
 from __future__ import annotations
 
@@ -11,9 +10,8 @@ import pytest
 
 import configs
 import envs
-from mjx_o2o.agents import dsrl, fql, get_agent, ifql, qsm
+from mjx_o2o.agents import dsrl, get_agent, ifql, qsm
 from mjx_o2o.agents.common import aggregate
-from mjx_o2o.agents.networks import apply_calls
 from mjx_o2o.data.datasets import load_for_env
 from mjx_o2o.train.run import train
 
@@ -157,32 +155,3 @@ def test_learns_pointmass_offline(name, tmp_path):
                                     progress=False)
     outputs = train(run_config)
     assert outputs.final_eval[0]["eval/success_rate"] >= LEARNS_THRESHOLD, outputs.final_eval
-
-
-def test_batched_network_calls_change_kernels_not_results(pointmass_batch):
-    """FQL's `batch_network_calls` (one call per network instead of 2-3, a GPU speed option) makes the same
-    updates as separate calls, to float rounding; and a call on stop_gradient params sends them no gradient."""
-    agent = get_agent("fql")
-    states = {batched: _init("fql", pointmass_batch, batch_network_calls=batched) for batched in (False, True)}
-
-    def train_steps(state):
-        return jax.lax.scan(lambda s, key: agent.update(s, pointmass_batch, key), state,
-                            jax.random.split(jax.random.PRNGKey(1), 20))
-
-    (separate, separate_metrics), (batched, batched_metrics) = (jax.jit(train_steps)(states[b]) for b in (False, True))
-    for key in ("critic/loss", "actor/q_pi", "actor/distill_loss"):
-        np.testing.assert_allclose(batched_metrics[key], separate_metrics[key], rtol=1e-4, atol=1e-5, err_msg=key)
-    jax.tree.map(lambda a, b: np.testing.assert_allclose(a, b, rtol=1e-4, atol=1e-5), batched.params, separate.params)
-
-    critic = fql._networks(separate.config, separate.action_size)["critic"]
-    obs, actions = pointmass_batch["observations"], pointmass_batch["actions"]
-
-    def frozen_half(params):
-        live, frozen = apply_calls(critic, [(params, obs, actions), (jax.lax.stop_gradient(params), obs, actions)],
-                                   batched=True)
-        return live.sum(), frozen.sum()
-
-    live_grad = jax.grad(lambda p: frozen_half(p)[0])(separate.params["critic"])
-    frozen_grad = jax.grad(lambda p: frozen_half(p)[1])(separate.params["critic"])
-    assert max(float(jnp.abs(g).max()) for g in jax.tree.leaves(live_grad)) > 0
-    assert all(float(jnp.abs(g).max()) == 0 for g in jax.tree.leaves(frozen_grad))

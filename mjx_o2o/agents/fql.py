@@ -15,7 +15,7 @@ import jax.numpy as jnp
 
 from mjx_o2o.agents.common import (AgentState, BaseConfig, aggregate, create_state, ensemble_td_loss, example_inputs,
                                    gradient_step, init_networks, td_target, update_targets)
-from mjx_o2o.agents.networks import Ensemble, VectorField, apply_calls, euler_flow, flow_matching_loss
+from mjx_o2o.agents.networks import Ensemble, VectorField, euler_flow, flow_matching_loss
 
 
 @dataclasses.dataclass(frozen=True)
@@ -24,7 +24,6 @@ class Config(BaseConfig):
     flow_steps: int
     q_agg: str
     normalize_q_loss: bool  # scale the Q term by 1 / mean|Q| (stop-gradient), as the FQL reference's option
-    batch_network_calls: bool = False  # networks.apply_calls: the critic's 3 and the one-step policy's 2 calls
     sweepable: ClassVar[tuple[str, ...]] = ("alpha",)
 
 
@@ -56,34 +55,31 @@ def update(state: AgentState, batch: dict, rng: jax.Array) -> tuple[AgentState, 
     config = state.config
     nets = _networks(config, state.action_size)
     next_rng, flow_rng, noise_rng = jax.random.split(rng, 3)
-    obs, actions, next_obs = batch["observations"], batch["actions"], batch["next_observations"]
-    next_noise = _noise(state, next_obs, next_rng)
+    obs, actions = batch["observations"], batch["actions"]
+
+    next_obs = batch["next_observations"]
+    next_actions = _onestep_actions(state, state.params, next_obs, _noise(state, next_obs, next_rng))
+    next_q = aggregate(nets["critic"].apply(state.target_params["critic"], next_obs, next_actions),
+                       config.q_agg)
+    target_q = td_target(batch, config.discount, next_q)
+
     noise = jax.random.normal(noise_rng, actions.shape)
     flow = lambda o, x, t: nets["bc_flow"].apply(state.params["bc_flow"], o, x, t)
     flow_actions = jax.lax.stop_gradient(euler_flow(flow, obs, noise, config.flow_steps))
-    stop = jax.lax.stop_gradient
 
     def loss_fn(params):
-        next_onestep, onestep = apply_calls(nets["onestep"], [(params["onestep"], next_obs, next_noise),
-                                                              (params["onestep"], obs, noise)],
-                                            config.batch_network_calls)
-        next_actions = stop(jnp.clip(next_onestep, -1.0, 1.0))
-        # The target ensemble at the next action, the critic at the data, and the frozen critic at the policy's
-        # action (its gradient reaches only the one-step policy).
-        next_qs, qs, qs_pi = apply_calls(nets["critic"], [(stop(state.target_params["critic"]), next_obs, next_actions),
-                                                          (params["critic"], obs, actions),
-                                                          (stop(params["critic"]), obs, jnp.clip(onestep, -1.0, 1.0))],
-                                         config.batch_network_calls)
-        target_q = td_target(batch, config.discount, aggregate(next_qs, config.q_agg))
+        qs = nets["critic"].apply(params["critic"], obs, actions)
         critic_loss = ensemble_td_loss(qs, target_q)
 
         bc_flow_loss = flow_matching_loss(lambda o, x, t: nets["bc_flow"].apply(params["bc_flow"], o, x, t),
                                           obs, actions, flow_rng)
+        onestep = nets["onestep"].apply(params["onestep"], obs, noise)
         distill_loss = jnp.mean((onestep - flow_actions) ** 2)
-        q_pi = aggregate(qs_pi, config.q_agg)
+        q_pi = aggregate(nets["critic"].apply(jax.lax.stop_gradient(params["critic"]), obs,
+                                              jnp.clip(onestep, -1.0, 1.0)), config.q_agg)
         q_loss = -q_pi.mean()
         if config.normalize_q_loss:
-            q_loss = q_loss / stop(jnp.abs(q_pi).mean() + 1e-6)
+            q_loss = q_loss / jax.lax.stop_gradient(jnp.abs(q_pi).mean() + 1e-6)
         actor_loss = bc_flow_loss + state.hparams["alpha"] * distill_loss + q_loss
         metrics = {"critic/loss": critic_loss, "critic/q_mean": qs.mean(), "critic/target_q": target_q.mean(),
                    "actor/loss": actor_loss, "actor/bc_flow_loss": bc_flow_loss, "actor/distill_loss": distill_loss,

@@ -7,7 +7,6 @@ from typing import Sequence
 import flax.linen as nn
 import jax
 import jax.numpy as jnp
-import numpy as np
 
 LOG_STD_MIN, LOG_STD_MAX = -5.0, 2.0
 
@@ -104,28 +103,6 @@ def flow_matching_loss(vector_field, obs: jax.Array, actions: jax.Array, rng: ja
     t = jax.random.uniform(time_rng, actions.shape[:-1] + (1,))
     x_t = (1.0 - t) * noise + t * actions
     return jnp.mean((vector_field(obs, x_t, t) - (actions - noise)) ** 2)
-
-
-def apply_calls(module: nn.Module, calls: list[tuple], batched: bool) -> list[jax.Array]:
-    """`module.apply(*call)` for each call (params first, then inputs of equal shapes across calls).
-
-    `batched` runs them as one call: the inputs concatenated on the batch axis where every call passes the same
-    params object, else vmapped over the stacked params and inputs; either way one matmul per layer instead of
-    one per call. The arithmetic is the same; what changes is fewer, larger kernels, which an update made of
-    hundreds of small kernels (latency bound on a GPU) may run faster. Gradients stay per call: a call whose
-    params are wrapped in `stop_gradient` sends none to them."""
-    if not batched:
-        return [module.apply(*call) for call in calls]
-    params = [jax.tree.leaves(call[0]) for call in calls]
-    if all(a is b for leaves in params[1:] for a, b in zip(params[0], leaves)):
-        sizes = [call[1].shape[0] for call in calls]
-        inputs = [jnp.concatenate(column) for column in zip(*(call[1:] for call in calls))]
-        outputs = module.apply(calls[0][0], *inputs)
-        one = jax.eval_shape(module.apply, *calls[0]).shape  # the output axis that grew is the batch axis
-        axis = next(i for i, (a, b) in enumerate(zip(one, outputs.shape)) if a != b)
-        return jnp.split(outputs, np.cumsum(sizes)[:-1], axis=axis)
-    stacked = jax.tree.map(lambda *leaves: jnp.stack(leaves), *calls)
-    return list(jax.vmap(module.apply)(*stacked))
 
 
 def polyak(target, online, tau: float):
