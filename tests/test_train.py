@@ -11,6 +11,7 @@ import pytest
 import configs
 from mjx_o2o.checkpoint import Checkpointer, CheckpointError
 from mjx_o2o.train.run import Run, train
+from mjx_o2o.train.trainer import RUN_AXIS
 
 
 def _config(tmp_path, **given):
@@ -263,7 +264,7 @@ def test_evaluation_stops_early_with_the_numbers_of_full_length_episodes(fql_run
         return step(state, actions)
 
     monkeypatch.setattr(trainer.eval_env, "step", counted_step)
-    got = jax.device_get(jax.jit(jax.vmap(trainer._evaluate))(states.agent, keys))
+    got = jax.device_get(jax.jit(jax.vmap(trainer._evaluate, axis_name=RUN_AXIS))(states.agent, keys))
     assert len(run.config.seeds) == 1  # one run: one callback per loop iteration
     assert float(want["eval/success_rate"].mean()) >= 0.6
     assert 0 < len(env_steps) < trainer.env.episode_length  # the loop stopped before the episode length

@@ -20,6 +20,8 @@ from mjx_o2o.agents.common import AgentState
 from mjx_o2o.data import buffer as replay
 from mjx_o2o.train.config import RunConfig
 
+RUN_AXIS = "runs"  # the name of the vmapped run axis, for reductions over all runs in one program
+
 
 @struct.dataclass
 class RunState:
@@ -78,7 +80,7 @@ class Trainer:
         self.offline_chunk = batched(self._offline_chunk)
         self.online_chunk = batched(lambda run, off: self._online_chunk(run, off, update=True))
         self.warmup_chunk = batched(lambda run, off: self._online_chunk(run, off, update=False))
-        self.evaluate = jax.jit(jax.vmap(self._evaluate))
+        self.evaluate = jax.jit(jax.vmap(self._evaluate, axis_name=RUN_AXIS))
         self._insert_transitions = jax.jit(jax.vmap(replay.insert))
 
     # --- state -----------------------------------------------------------------------------------------------
@@ -203,8 +205,12 @@ class Trainer:
         zeros = jnp.zeros(episodes)
 
         def running(carry):
+            # Summed over the run axis, the predicate is one for all runs: a per-run predicate would make JAX
+            # merge each run's carry leaf by leaf with `select`, which breaks Warp's shared contact pool (its
+            # Data merges only through mjx.Data.where).
             t, _, finished, *_ = carry
-            return (t < self.env.episode_length) & jnp.any(finished == 0)
+            unfinished = jax.lax.psum(jnp.sum(finished == 0), RUN_AXIS)
+            return (t < self.env.episode_length) & (unfinished > 0)
 
         def body(carry):
             t, state, finished, final_success, episode_return, length = carry
