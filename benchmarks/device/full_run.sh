@@ -4,6 +4,10 @@
 # (same warm machine) resumes it. The 1000 + 100 episodes run as one collector call. FQL (alpha 300) on cube-double
 # by default; AGENT, AGENT_FLAGS (that agent's own flags, e.g. "--expectile 0.9 --offline-data -1"), TASK_ENV
 # (cube-single-play-singletask-task2-v0, ...) and PHYSICS (jax: no Warp staging) pick other runs for issue #6.
+# BACKEND=ogbench-cpu (issue #4's other run) makes the dataset with OGBench's own oracle on the machine's cores
+# ($WORKERS, default 16) into /tmp/refdata, and names the run <agent>-<physics>-ogbench-data; carry
+# [".gpu_carry/warp/part2", ".gpu_carry/ogbench_cpu", ".gpu_carry/warp/opt", ".gpu_carry/scenes"] (no .whl:
+# ogbench_cpu_setup.sh's bundle holds the small wheels, the slim tar mujoco + mujoco-mjx).
 # Usage, from the repo root on the device:
 #   SEEDS=0 [AGENT=ifql AGENT_FLAGS=...] bash benchmarks/device/full_run.sh <seconds this call may take> [--resume]
 # Needs wheels + warp (benchmarks/device/setup.sh). Copies the run dirs with the logs and the manifest (one tar: $OUT
@@ -16,16 +20,23 @@ set -u
 BUDGET=${1:?seconds}
 RESUME=${2:-}
 T0=$(date +%s)
+BACKEND=${BACKEND:-mjx}
+if [ "$BACKEND" = ogbench-cpu ] && [ -z "${SETUP:-}" ]; then
+  source benchmarks/device/ogbench_cpu_setup.sh || exit 3
+fi
 source ${SETUP:-benchmarks/device/setup.sh}
 source benchmarks/device/run_carry.sh
-export MJX_O2O_DATA=${MJX_O2O_DATA:-/tmp/mjxdata}
 OUT=${OUT:-/tmp/out}
 AGENT=${AGENT:-fql}
 [ "$AGENT" = fql ] && AGENT_FLAGS=${AGENT_FLAGS:---alpha 300}
 TASK_ENV=${TASK_ENV:-cube-double-play-singletask-task1-v0}
 DATASET=${TASK_ENV/-singletask-task?/}
 PHYSICS=${PHYSICS:-warp}
-RUN_NAME=$AGENT-$PHYSICS
+case $BACKEND in
+  mjx) export MJX_O2O_DATA=${MJX_O2O_DATA:-/tmp/mjxdata}; RUN_NAME=$AGENT-$PHYSICS ;;
+  ogbench-cpu) export MJX_O2O_DATA=${MJX_O2O_DATA:-/tmp/refdata}; RUN_NAME=$AGENT-$PHYSICS-ogbench-data ;;
+  *) echo "BACKEND must be mjx or ogbench-cpu, not $BACKEND"; exit 2 ;;
+esac
 CKPT=checkpoints/full/$TASK_ENV/$RUN_NAME
 EXP=exp/full
 STEM=$MJX_O2O_DATA/$DATASET
@@ -34,8 +45,14 @@ mkdir -p "$OUT" $LOGS
 nvidia-smi --query-gpu=name,driver_version --format=csv,noheader
 restore_run $CKPT || exit 4
 if [ ! -f $STEM.manifest.json ]; then
-  python3 -c "from mjx_o2o.cli import main; main()" data generate --env $DATASET --backend mjx \
-    --physics $PHYSICS --episodes-per-batch 1100 ${DATA_FLAGS:-} > $LOGS/data.log 2>&1
+  if [ "$BACKEND" = mjx ]; then
+    python3 -c "from mjx_o2o.cli import main; main()" data generate --env $DATASET --backend mjx \
+      --physics $PHYSICS --episodes-per-batch 1100 ${DATA_FLAGS:-} > $LOGS/data.log 2>&1
+  else  # as run_refdata.sh: the workers use no JAX and one BLAS thread each
+    JAX_PLATFORMS=cpu OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 MKL_NUM_THREADS=1 TQDM_MININTERVAL=20 \
+      python3 -c "from mjx_o2o.cli import main; main()" data generate --env $DATASET --backend ogbench-cpu \
+      --workers ${WORKERS:-16} ${DATA_FLAGS:-} > $LOGS/data.log 2>&1
+  fi
   echo "data rc=$? $(( $(date +%s) - T0 ))s"; tail -c 600 $LOGS/data.log
   cp $STEM.manifest.json $LOGS/
   check_dataset $EXP $STEM
