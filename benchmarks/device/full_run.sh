@@ -48,10 +48,9 @@ if [ ! -f $STEM.manifest.json ]; then
   if [ "$BACKEND" = mjx ]; then
     python3 -c "from mjx_o2o.cli import main; main()" data generate --env $DATASET --backend mjx \
       --physics $PHYSICS --episodes-per-batch 1100 ${DATA_FLAGS:-} > $LOGS/data.log 2>&1
-  else  # as run_refdata.sh: the workers use no JAX and one BLAS thread each
-    JAX_PLATFORMS=cpu OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 MKL_NUM_THREADS=1 TQDM_MININTERVAL=20 \
-      python3 -c "from mjx_o2o.cli import main; main()" data generate --env $DATASET --backend ogbench-cpu \
-      --workers ${WORKERS:-16} ${DATA_FLAGS:-} > $LOGS/data.log 2>&1
+  else  # OUT= : the manifest travels in exp-full.tgz, $OUT's 8 files are for the run's pieces
+    OUT= REFDATA=$MJX_O2O_DATA EXTRA="${DATA_FLAGS:-}" bash benchmarks/device/run_refdata.sh $DATASET \
+      > $LOGS/data.log 2>&1
   fi
   echo "data rc=$? $(( $(date +%s) - T0 ))s"; tail -c 600 $LOGS/data.log
   cp $STEM.manifest.json $LOGS/
