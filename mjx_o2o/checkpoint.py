@@ -24,6 +24,17 @@ def _stored_leaves(tree) -> list:
     return [x for x in jax.tree.leaves(tree) if _is_stored(x)]
 
 
+def _restore_target(leaf) -> jax.ShapeDtypeStruct:
+    """The leaf's shape, dtype and placement: a shape-only leaf (`jax.eval_shape`) lands on this process's first
+    device, so a checkpoint saved elsewhere (a GPU run evaluated on a laptop) restores instead of asking for the
+    saving machine's devices."""
+    target = ocp.utils.to_shape_dtype_struct(leaf)
+    if getattr(target, "sharding", None) is None:
+        target = jax.ShapeDtypeStruct(target.shape, target.dtype,
+                                      sharding=jax.sharding.SingleDeviceSharding(jax.local_devices()[0]))
+    return target
+
+
 class Checkpointer:
     def __init__(self, directory: str | Path, max_to_keep: int = 3):
         self.directory = Path(directory).absolute()
@@ -43,7 +54,7 @@ class Checkpointer:
         step = self.latest_step() if step is None else step
         if step is None:
             raise CheckpointError(f"No checkpoint in {self.directory}; start without --resume.")
-        abstract = [ocp.utils.to_shape_dtype_struct(x) for x in _stored_leaves(like)]
+        abstract = [_restore_target(x) for x in _stored_leaves(like)]
         try:
             restored = self._manager.restore(step, args=ocp.args.Composite(
                 state=ocp.args.StandardRestore(abstract), meta=ocp.args.JsonRestore()))

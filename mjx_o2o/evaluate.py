@@ -161,10 +161,33 @@ def build_trainer(ref: RunRef, eval_episodes: int | None = None, eval_determinis
     agent = get_agent(config.agent)
     agent_config = config_from_dict(agent.Config, ref.flags["agent"])
     env = make_env(config, len(ref.flags["runs"]))
-    dataset_path = ref.flags.get("dataset_path")
-    dataset, _ = load_for_env(config.env_name, env, dataset_path if dataset_path and Path(dataset_path).exists()
-                              else config.dataset_path, generate_if_missing=False)
+    size = dataset_size_of_state(ref)
+    if size is not None:
+        dataset = stand_in_dataset(env, size)
+    else:
+        dataset_path = ref.flags.get("dataset_path")
+        dataset, _ = load_for_env(config.env_name, env, dataset_path if dataset_path and Path(dataset_path).exists()
+                                  else config.dataset_path, generate_if_missing=False)
     return Trainer(config, agent, agent_config, env, dataset)
+
+
+def dataset_size_of_state(ref: RunRef) -> int | None:
+    """The dataset size that shapes the run's checkpointed state, where known without the dataset: only a run that
+    retained offline data (`--offline-data`) holds them in its online buffer; its flags record the size."""
+    if ref.flags["run"].get("offline_data", 0) == 0:
+        return 1
+    return ref.flags.get("dataset_transitions")
+
+
+def stand_in_dataset(env, size: int) -> dict[str, np.ndarray]:
+    """Zeros in the dataset's shapes, so a policy evaluates without its (large, maybe absent) dataset: evaluation
+    only reads the agent, and the dataset's size alone shapes the rest of the state (a read-only view, no copy)."""
+    from mjx_o2o.data.buffer import TRANSITION_KEYS
+
+    widths = {"observations": env.observation_size, "next_observations": env.observation_size,
+              "actions": env.action_size}
+    return {k: np.broadcast_to(np.float32(0), (size, widths[k]) if k in widths else (size,))
+            for k in TRANSITION_KEYS}
 
 
 def load_agent_state(trainer, ref: RunRef, step: int):

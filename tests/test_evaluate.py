@@ -2,6 +2,7 @@
 episodes in ogbench's CPU env over worker processes, and bad input ends in one clear error."""
 
 import csv
+import json
 
 import jax
 import numpy as np
@@ -12,6 +13,7 @@ import configs
 from mjx_o2o.agents import get_agent
 from mjx_o2o.checkpoint import Checkpointer
 from mjx_o2o.cli import app
+from mjx_o2o.data.datasets import DatasetError
 from mjx_o2o.evaluate import (RESULTS_FILE, EvalError, build_trainer, evaluate_ogbench, evaluate_run,
                               load_agent_state, locate_run)
 from mjx_o2o.train.run import train
@@ -50,6 +52,29 @@ def test_mjx_eval_reproduces_the_runs_final_eval_and_appends_rows(pointmass_run)
     evaluate_run(pointmass_run.checkpoint_dir, sim="mjx", episodes=4, step=500)
     rows = _rows(run_dir / RESULTS_FILE)
     assert [(r["sim"], r["step"], r["episodes"]) for r in rows] == [("mjx", "500", "16"), ("mjx", "500", "4")]
+
+
+def test_evaluates_without_the_dataset_wherever_its_size_is_known(tmp_path, monkeypatch):
+    """A policy trained elsewhere evaluates without its (large) dataset: a retaining run's flags record the size
+    that shapes its online buffer; a run without that record (made before it) still needs the dataset, and says so."""
+    config = configs.run_config(preset="test", env_name="pointmass", agent="fql", offline_steps=500, online_steps=500,
+                                offline_data=300, num_envs=2, eval_interval=1000, save_interval=1000,
+                                exp_dir=str(tmp_path / "exp"), checkpoint_dir=str(tmp_path / "ckpt"), progress=False)
+    outputs = train(config)
+    run_dir = outputs.run_dirs[0]
+    final = _rows(run_dir / "eval.csv")[-1]
+    flags = json.loads((run_dir / "flags.json").read_text())
+    assert flags["dataset_transitions"] > 300
+    monkeypatch.setenv("MJX_O2O_DATA", str(tmp_path / "no-data-here"))
+    monkeypatch.setattr("mjx_o2o.data.datasets.OGBENCH_DATA_DIR", tmp_path / "no-ogbench-data")
+    (run_dir / "flags.json").write_text(json.dumps({**flags, "dataset_path": str(tmp_path / "moved.npz")}))
+    row = evaluate_run(run_dir, sim="mjx")
+    assert row["success_rate"] == pytest.approx(float(final["eval/success_rate"]), abs=1e-6)
+    assert row["episode_return"] == pytest.approx(float(final["eval/episode_return"]), abs=1e-5)
+    del flags["dataset_transitions"]
+    (run_dir / "flags.json").write_text(json.dumps({**flags, "dataset_path": str(tmp_path / "moved.npz")}))
+    with pytest.raises(DatasetError, match="run `mjx-o2o data generate --env pointmass"):
+        evaluate_run(run_dir, sim="mjx")
 
 
 def test_bad_input_gets_one_line_errors(pointmass_run, tmp_path):

@@ -70,6 +70,19 @@ def test_sweep_sharded_over_runs_equals_single_device(one_device, four_devices):
     assert not np.allclose(kernel[0], kernel[2])  # the two alphas really trained differently
 
 
+def test_checkpoint_saved_over_four_devices_evaluates_on_one(four_devices):
+    """`mjx-o2o eval` in a one-device process (a laptop) restores a checkpoint saved across other devices (a GPU
+    machine) and reproduces that run's own final evaluation."""
+    from mjx_o2o.evaluate import evaluate_run
+    from mjx_o2o.logging import read_rows
+
+    run_dir = four_devices[0] / "exp" / "sweep" / "pointmass-noisy-singletask-task1-v0" / "fql_alpha10_seed1"
+    final = read_rows(run_dir / "eval.csv")[-1]
+    row = evaluate_run(run_dir, sim="mjx")
+    assert row["success_rate"] == pytest.approx(float(final["eval/success_rate"]), abs=1e-6)
+    assert row["episode_return"] == pytest.approx(float(final["eval/episode_return"]), rel=1e-4)
+
+
 def test_one_run_sharded_over_envs_equals_single_device(one_device, four_devices):
     one, four = one_device["single"], four_devices[1]["single"]
     assert int(four["sharded"]) == 4 and str(four["axis"]) == "envs"

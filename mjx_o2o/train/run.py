@@ -59,6 +59,7 @@ class Run:
         self.env = make_env(self.config, len(self.run_seeds))
         dataset, self.dataset_path = load_for_env(self.env_name, self.env, self.config.dataset_path,
                                                   physics=self.config.physics)
+        self.dataset_transitions = len(dataset["observations"])
         self.trainer = Trainer(self.config, get_agent(config.agent), self.agent_config, self.env, dataset)
         self.writes_files = distributed.is_main()  # one process writes the run's files; all save checkpoints
         for d in self.run_dirs if self.writes_files else ():  # after the dataset: a failed load leaves no empty dirs
@@ -102,7 +103,7 @@ class Run:
     def _flags(self) -> dict:
         return {"run": dataclasses.asdict(self.config), "agent": dataclasses.asdict(self.agent_config),
                 "run_name": self.name, "runs": self.labels, "dataset_path": str(self.dataset_path),
-                "version": __version__, "jax": jax.__version__, "device": str(jax.devices()[0].device_kind),
+                "dataset_transitions": self.dataset_transitions, "version": __version__, "jax": jax.__version__, "device": str(jax.devices()[0].device_kind),
                 "host": platform.node()}
 
     def _check_resumable(self, meta: dict) -> None:
