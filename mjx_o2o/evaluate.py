@@ -172,22 +172,21 @@ def build_trainer(ref: RunRef, eval_episodes: int | None = None, eval_determinis
 
 
 def dataset_size_of_state(ref: RunRef) -> int | None:
-    """The dataset size that shapes the run's checkpointed state, where known without the dataset: only a run that
-    retained offline data (`--offline-data`) holds them in its online buffer; its flags record the size."""
+    """A dataset size that gives the run's checkpointed state its shapes, where known without the dataset: only a
+    run that retained offline data (`--offline-data`) holds them in its online buffer, and its flags record the
+    size; for any other run every size serves (1)."""
     if ref.flags["run"].get("offline_data", 0) == 0:
         return 1
     return ref.flags.get("dataset_transitions")
 
 
 def stand_in_dataset(env, size: int) -> dict[str, np.ndarray]:
-    """Zeros in the dataset's shapes, so a policy evaluates without its (large, maybe absent) dataset: evaluation
-    only reads the agent, and the dataset's size alone shapes the rest of the state (a read-only view, no copy)."""
-    from mjx_o2o.data.buffer import TRANSITION_KEYS
+    """Zeros in the dataset's shapes (read-only views of one zero), so a policy evaluates without its large, maybe
+    absent dataset: evaluation reads only the agent, and the dataset's size alone shapes the rest of the state."""
+    from mjx_o2o.data.buffer import transition_shapes
 
-    widths = {"observations": env.observation_size, "next_observations": env.observation_size,
-              "actions": env.action_size}
-    return {k: np.broadcast_to(np.float32(0), (size, widths[k]) if k in widths else (size,))
-            for k in TRANSITION_KEYS}
+    return {k: np.broadcast_to(np.float32(0), (size, *shape))
+            for k, shape in transition_shapes(env.observation_size, env.action_size).items()}
 
 
 def load_agent_state(trainer, ref: RunRef, step: int):

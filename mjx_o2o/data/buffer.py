@@ -21,10 +21,15 @@ class ReplayBuffer:
         return next(iter(self.data.values())).shape[0]
 
 
+def transition_shapes(obs_size: int, action_size: int) -> dict[str, tuple[int, ...]]:
+    """Each transition key's per-row shape."""
+    return {"observations": (obs_size,), "actions": (action_size,), "rewards": (), "next_observations": (obs_size,),
+            "masks": (), "terminals": ()}
+
+
 def empty(obs_size: int, action_size: int, capacity: int) -> ReplayBuffer:
-    shapes = {"observations": (obs_size,), "actions": (action_size,), "rewards": (), "next_observations": (obs_size,),
-              "masks": (), "terminals": ()}
-    data = {k: jnp.zeros((capacity, *shape), jnp.float32) for k, shape in shapes.items()}
+    data = {k: jnp.zeros((capacity, *shape), jnp.float32)
+            for k, shape in transition_shapes(obs_size, action_size).items()}
     return ReplayBuffer(data=data, size=jnp.zeros((), jnp.int32), insert_index=jnp.zeros((), jnp.int32))
 
 

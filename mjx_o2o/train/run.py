@@ -103,8 +103,8 @@ class Run:
     def _flags(self) -> dict:
         return {"run": dataclasses.asdict(self.config), "agent": dataclasses.asdict(self.agent_config),
                 "run_name": self.name, "runs": self.labels, "dataset_path": str(self.dataset_path),
-                "dataset_transitions": self.dataset_transitions, "version": __version__, "jax": jax.__version__, "device": str(jax.devices()[0].device_kind),
-                "host": platform.node()}
+                "dataset_transitions": self.dataset_transitions, "version": __version__, "jax": jax.__version__,
+                "device": str(jax.devices()[0].device_kind), "host": platform.node()}
 
     def _check_resumable(self, meta: dict) -> None:
         # A run setting newer than the checkpoint (absent from its flags) ran as that setting's default does.
