@@ -170,6 +170,15 @@ def test_a_limit_reached_at_the_end_of_the_offline_phase_stops_at_the_bridge(tmp
     assert Checkpointer(finished.checkpoint_dir).latest_step() == 1000
 
 
+def test_an_offline_only_run_out_of_time_on_its_last_chunk_finishes(tmp_path):
+    """With no online phase to compile there is nothing to stop before: the run is finished, not resumable work."""
+    run = Run(_config(tmp_path, agent="sacbc", offline_steps=500, online_steps=0, save_interval=500,
+                      eval_episodes=2, time_limit_s=1e-6))
+    assert [r["phase"] for r in run.run().final_eval] == ["offline"]
+    assert json.loads((run.run_dirs[0] / "timing.json").read_text())["finished"] is True
+    assert Checkpointer(run.checkpoint_dir).latest_step() == 500
+
+
 def test_existing_runs_are_never_overwritten(tmp_path, monkeypatch):
     settings = dict(agent="fql", offline_steps=500, online_steps=0, save_interval=500)
     first = Run(_config(tmp_path, **settings))

@@ -237,8 +237,9 @@ class Run:
         if not bridged:
             states = trainer.shard(trainer.seed_online_buffer(states, self.run_seeds))
             bridged = True
-            # out of time on the offline phase's last chunk: stop here, before the online phase compiles
-            if save(states, True, out_of_time()):
+            # out of time on the offline phase's last chunk: stop here, before the online phase compiles (an
+            # offline-only run has none to compile, so it finishes instead)
+            if save(states, True, cfg.online_steps > 0 and out_of_time()):
                 return stopped()
 
         while _steps(states)[1] < cfg.online_steps:
