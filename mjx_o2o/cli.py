@@ -80,8 +80,9 @@ def train(
     exp_dir: Optional[str] = typer.Option(None, "--exp-dir"),
     checkpoint_dir: Optional[str] = typer.Option(None, "--checkpoint-dir"),
     resume: bool = typer.Option(False, "--resume", help="continue the run named --run-name from its checkpoint"),
-    time_limit_s: Optional[float] = typer.Option(None, "--time-limit-s", help="checkpoint and stop after the chunk "
-                                                 "that passes this wall time (then --resume)"),
+    time_limit_s: Optional[float] = typer.Option(None, "--time-limit-s", help="checkpoint and stop before the "
+                                                 "chunk (and evaluation) that would pass this wall time "
+                                                 "(then --resume)"),
     progress: bool = typer.Option(True, "--progress/--no-progress"),
     distributed: bool = typer.Option(False, "--distributed", help="one program over several processes or hosts "
                                      "(jax.distributed; SLURM, Open MPI and Cloud TPU are detected): run the same "
@@ -211,8 +212,8 @@ def experts_train(
     seed: int = typer.Option(0, "--seed"),
     resume: bool = typer.Option(False, "--resume", help="continue <out>/<task> to --steps with its stored config"),
     overwrite: bool = typer.Option(False, "--overwrite"),
-    time_limit_s: Optional[float] = typer.Option(None, "--time-limit-s", help="checkpoint and stop after the chunk "
-                                                 "that passes this wall time (then --resume)"),
+    time_limit_s: Optional[float] = typer.Option(None, "--time-limit-s", help="checkpoint and stop before the "
+                                                 "chunk that would pass this wall time (then --resume)"),
     progress: bool = typer.Option(True, "--progress/--no-progress"),
 ):
     """SAC on num_envs MJX envs inside jit: Orbax checkpoints, curve.csv and summary.json in <out>/<task>/."""

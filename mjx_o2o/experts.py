@@ -209,8 +209,9 @@ def train_expert(config: ExpertConfig, out_dir: str | Path, resume: bool = False
                  time_limit_s: float | None = None, progress: bool = True) -> dict:
     """Train (or, with `resume`, continue to `config.total_steps`) one expert in `<out_dir>/<task>/`.
 
-    On resume every setting but `total_steps` comes from the stored `expert.json`. `time_limit_s` stops after
-    the chunk that crosses it, with a checkpoint, so a later `resume` call goes on. Returns a summary dict.
+    On resume every setting but `total_steps` comes from the stored `expert.json`. `time_limit_s` stops before
+    a chunk that would cross it at the last one's pace, with a checkpoint, so a later `resume` call goes on.
+    Returns a summary dict.
     """
     task_dir = Path(out_dir) / config.task
     config_path = task_dir / "expert.json"
@@ -259,7 +260,9 @@ def train_expert(config: ExpertConfig, out_dir: str | Path, resume: bool = False
             curve_file.flush()
             bar.update(config.steps_per_chunk)
             bar.set_postfix(success=f"{row['success_rate']:.2f}", reward=f"{row['reward_per_step']:.2f}")
-            out_of_time = time_limit_s is not None and time.monotonic() - start_time > time_limit_s
+            now = time.monotonic()  # stop where one more chunk at this one's pace would pass the limit
+            ahead = now - chunk_start
+            out_of_time = time_limit_s is not None and now - start_time + ahead > time_limit_s
             if env_steps - last_save >= config.save_interval or out_of_time:
                 _save(task_dir, run, config, obs_size, action_size)
                 last_save = env_steps

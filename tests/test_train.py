@@ -179,6 +179,36 @@ def test_an_offline_only_run_out_of_time_on_its_last_chunk_finishes(tmp_path):
     assert Checkpointer(run.checkpoint_dir).latest_step() == 500
 
 
+def test_the_time_limit_stops_before_a_chunk_and_evaluation_that_would_pass_it(tmp_path, monkeypatch):
+    """A device call killed at its limit loses everything since the last checkpoint: the run must stop while
+    the next chunk and its evaluation (made 200 s slow here on a shifted clock) would still end past the limit."""
+    import time
+
+    from mjx_o2o.train.trainer import Trainer
+
+    real_clock, shift = time.perf_counter, [0.0]
+    monkeypatch.setattr(time, "perf_counter", lambda: real_clock() + shift[0])
+    built = Trainer.__init__
+
+    def slow_evaluations(self, *args, **kwargs):
+        built(self, *args, **kwargs)
+        evaluate = self.evaluate
+
+        def evaluate_slowly(*eval_args):
+            shift[0] += 200.0
+            return evaluate(*eval_args)
+        self.evaluate = evaluate_slowly
+    monkeypatch.setattr(Trainer, "__init__", slow_evaluations)
+    run = Run(_config(tmp_path, agent="sacbc", offline_steps=2000, online_steps=0, eval_interval=1000,
+                      save_interval=1000, eval_episodes=2, time_limit_s=300))
+    assert run.run().final_eval == []
+    # after the step-0 evaluation (200 s) and the first chunk the limit is not reached, but the chunk to 1000
+    # and its evaluation would pass it: the run stops at 500 within 300 s (it used to run on to 1000, past 400 s)
+    assert Checkpointer(run.checkpoint_dir).latest_step() == 500
+    timing = json.loads((run.run_dirs[0] / "timing.json").read_text())
+    assert timing["finished"] is False and timing["total_s"] < 300
+
+
 def test_existing_runs_are_never_overwritten(tmp_path, monkeypatch):
     settings = dict(agent="fql", offline_steps=500, online_steps=0, save_interval=500)
     first = Run(_config(tmp_path, **settings))

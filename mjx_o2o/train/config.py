@@ -35,7 +35,7 @@ class RunConfig:
     preset: str | None = None
     resume: bool = False
     progress: bool = True
-    time_limit_s: float | None = None  # checkpoint and stop after the chunk that passes this wall time
+    time_limit_s: float | None = None  # checkpoint and stop before a chunk (+ eval) would pass this wall time
 
     def validate(self) -> None:
         """Static shapes need the phases to split into whole log chunks; say which flag to change."""

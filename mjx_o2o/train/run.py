@@ -171,9 +171,17 @@ class Run:
             timing["checkpoint_s"] += time.perf_counter() - t
             return force or (stop_after is not None and saved_step >= stop_after)
 
-        def out_of_time() -> bool:
-            late = cfg.time_limit_s is not None and time.perf_counter() - start > cfg.time_limit_s
+        recent = {"chunk_s": 0.0, "eval_s": 0.0}  # the durations of the last chunk and the last evaluation
+
+        def out_of_time(next_evaluates: bool = False) -> bool:
+            """Whether the next chunk, and the evaluation after it if one is due, would end past --time-limit-s at
+            the pace of the last ones: a job's limit is then kept, not overrun by a chunk and an evaluation."""
+            ahead = recent["chunk_s"] + (recent["eval_s"] if next_evaluates else 0.0)
+            late = cfg.time_limit_s is not None and time.perf_counter() - start + ahead > cfg.time_limit_s
             return distributed.from_main(late)  # process 0's clock decides, so every process stops at the same chunk
+
+        def evaluates(step: int, phase_steps: int) -> bool:
+            return step % cfg.eval_interval == 0 or step == phase_steps
 
         def stopped() -> RunOutputs:
             bar.close()
@@ -188,7 +196,8 @@ class Run:
             eval_key = lambda seed: jax.random.fold_in(jax.random.PRNGKey(seed), 10_000_019 + offline + online)
             keys = np.asarray(jax.vmap(eval_key)(np.asarray(self.run_seeds)))  # host values jit may place on any mesh
             results = distributed.to_host(trainer.evaluate(states.agent, keys))
-            timing["eval_s"] += time.perf_counter() - t
+            recent["eval_s"] = time.perf_counter() - t
+            timing["eval_s"] += recent["eval_s"]
             rows = [{"step": offline + online, "phase": phase, "offline_step": offline, "online_step": online,
                      "wall_time": round(time.perf_counter() - start, 3), **{k: float(v[i]) for k, v in results.items()}}
                     for i in range(len(self.labels))]
@@ -213,7 +222,7 @@ class Run:
             t = time.perf_counter()
             states, metrics = chunk(states, trainer.offline_buffer)
             metrics = distributed.to_host(metrics)
-            elapsed = time.perf_counter() - t
+            elapsed = recent["chunk_s"] = time.perf_counter() - t
             timing[f"{'offline' if phase == 'offline' else 'online'}_s"] += elapsed
             step = sum(_steps(states))
             self._check_finite(metrics, step - cfg.log_interval, checkpointer)
@@ -228,9 +237,9 @@ class Run:
         while _steps(states)[0] < cfg.offline_steps:
             states = advance(states, "offline", trainer.offline_chunk)
             step = _steps(states)[0]
-            if step % cfg.eval_interval == 0 or step == cfg.offline_steps:
+            if evaluates(step, cfg.offline_steps):
                 final_rows = evaluate(states, "offline")
-            late = out_of_time()
+            late = out_of_time(evaluates(step + cfg.log_interval, cfg.offline_steps))
             if step < cfg.offline_steps and (step % cfg.save_interval == 0 or late) and save(states, False, late):
                 return stopped()
 
@@ -248,9 +257,9 @@ class Run:
             else:
                 states = advance(states, "online", trainer.online_chunk)
             online = _steps(states)[1]
-            if online % cfg.eval_interval == 0 or online == cfg.online_steps:
+            if evaluates(online, cfg.online_steps):
                 final_rows = evaluate(states, "online")
-            done, late = online == cfg.online_steps, out_of_time()
+            done, late = online == cfg.online_steps, out_of_time(evaluates(online + cfg.log_interval, cfg.online_steps))
             if (online % cfg.save_interval == 0 or done or late) and save(states, True, late) and not done:
                 return stopped()
         bar.close()
