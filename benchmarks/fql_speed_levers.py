@@ -10,6 +10,8 @@ CUDA-graph command buffers around the whole `lax.scan`):
 - the 10-step Euler flow of the distillation target as a nested device loop or unrolled (the `flow` option);
 - XLA's own cost analysis of one update: FLOPs and bytes accessed, hence the time one update would take at
   the card's peak FLOP rate and memory bandwidth (the floor), against the measured time;
+- a SHA-256 of the parameters after one call, so two flag sets can be compared for bit-identical updates, not
+  only for speed;
 - with the `prof` option, a profiler trace of one timed call: kernels per update, the device's busy time per
   update against the wall time, and the kernels that take the most time.
 
@@ -24,6 +26,7 @@ from __future__ import annotations
 import argparse
 import datetime
 import functools
+import hashlib
 import json
 import os
 import sys
@@ -32,6 +35,7 @@ import time
 from pathlib import Path
 
 import jax
+import numpy as np
 import optax
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
@@ -85,6 +89,16 @@ def kernel_profile(compiled, args, updates: int) -> dict:
                             for name, (count, total) in top]}
 
 
+def parameters_fingerprint(compiled, args) -> str:
+    """SHA-256 of every parameter after one call of `compiled` (the first 16 hex digits): equal under two flag
+    sets exactly when their updates are bit-identical."""
+    (states, _), _ = compiled(*args)
+    digest = hashlib.sha256()
+    for leaf in jax.tree.leaves(states.params):
+        digest.update(np.asarray(leaf).tobytes())
+    return digest.hexdigest()[:16]
+
+
 def measure(num_runs: int, batch_size: int, unroll: int, options: set[str], updates: int, data,
             repeats: int) -> dict:
     common.make_optimizer = optax.adam if "leaf" in options else RAVELED_ADAM
@@ -107,7 +121,8 @@ def measure(num_runs: int, batch_size: int, unroll: int, options: set[str], upda
              "updates_per_s_per_run": round(updates / best, 1),
              "updates_per_s_total": round(num_runs * updates / best, 1),
              "flops_per_update": float(single.get("flops", float("nan"))),
-             "bytes_per_update": float(single.get("bytes accessed", float("nan")))}
+             "bytes_per_update": float(single.get("bytes accessed", float("nan"))),
+             "params_sha256": parameters_fingerprint(compiled, (states, keys, data))}
     if "prof" in options:
         entry.update(kernel_profile(compiled, (states, keys, data), updates))
     return entry

@@ -8,7 +8,7 @@ END=${END:-400}
 source benchmarks/device/setup.sh
 nvidia-smi --query-gpu=name,driver_version --format=csv,noheader; echo "setup $(( $(date +%s) - T0 ))s"
 source benchmarks/device/levers_ab.sh
-MIN_S=40 levers_ab 1/256/4
+MIN_S=40 levers_ab 1/256/4,8/256/4
 cut -c1-600 $OUT/fql-levers.jsonl
 REM=$(( END - ($(date +%s) - T0) ))
 [ $REM -gt 60 ] && timeout $REM python3 benchmarks/train_speed.py --parts cube-double --physics jax \
