@@ -80,6 +80,9 @@ def train(
     exp_dir: Optional[str] = typer.Option(None, "--exp-dir"),
     checkpoint_dir: Optional[str] = typer.Option(None, "--checkpoint-dir"),
     resume: bool = typer.Option(False, "--resume", help="continue the run named --run-name from its checkpoint"),
+    online_from: Optional[str] = typer.Option(None, "--online-from", help="start the online phase from another "
+                                              "run's finished offline phase (its checkpoint dir), same flags for "
+                                              "that phase; its logs are copied: O2O variants share one offline run"),
     time_limit_s: Optional[float] = typer.Option(None, "--time-limit-s", help="checkpoint and stop before the "
                                                  "chunk (and evaluation) that would pass this wall time "
                                                  "(then --resume)"),
@@ -126,7 +129,7 @@ def train(
         save_interval=save_interval, num_envs=num_envs, utd=utd, scan_unroll=scan_unroll, physics=physics,
         buffer_capacity=buffer_capacity, offline_data=offline_data, offline_ratio=offline_ratio,
         wsrl_steps=wsrl_steps, dataset_path=dataset_path, exp_dir=exp_dir, checkpoint_dir=checkpoint_dir,
-        resume=resume, progress=progress, time_limit_s=time_limit_s)
+        resume=resume, progress=progress, time_limit_s=time_limit_s, online_from=online_from)
     compile_cache.enable(config.physics)
     outputs = run_train(config, agent_overrides, sweep)
     if not is_main():

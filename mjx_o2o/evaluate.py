@@ -73,7 +73,7 @@ def _resolve(anchor: Path, anchor_setting: str, target_setting: str) -> Path:
     return target
 
 
-def _checkpoint_meta(checkpoint_dir: Path, step: int) -> dict:
+def checkpoint_meta(checkpoint_dir: Path, step: int) -> dict:
     import orbax.checkpoint as ocp
 
     manager = ocp.CheckpointManager(checkpoint_dir.absolute())
@@ -110,7 +110,7 @@ def locate_run(path: str | Path, run_label: str | None = None) -> RunRef:
     steps = checkpoint_steps(path)
     if not steps:
         raise EvalError(f"{path} holds neither flags.json (a run dir) nor checkpoint steps (a checkpoint dir).")
-    program = _checkpoint_meta(path, steps[-1])["flags"]
+    program = checkpoint_meta(path, steps[-1])["flags"]
     labels = program["runs"]
     if run_label is None and len(labels) == 1:
         run_label = labels[0]

@@ -209,6 +209,38 @@ def test_the_time_limit_stops_before_a_chunk_and_evaluation_that_would_pass_it(t
     assert timing["finished"] is False and timing["total_s"] < 300
 
 
+def test_an_online_phase_from_another_runs_offline_phase_equals_the_whole_run(tmp_path):
+    """--online-from: O2O variants share one offline run; each variant's result is the one its whole run gives,
+    and its logs hold the offline phase too."""
+    offline = dict(agent="fql", seeds=(0, 1), offline_steps=1000, eval_interval=500, save_interval=500,
+                   eval_episodes=4)
+    whole = Run(_config(tmp_path, online_steps=1000, offline_data=-1, **offline))
+    whole.run()
+    shared = Run(_config(tmp_path, online_steps=0, run_name="offline", **offline))
+    shared.run()
+    variant = Run(_config(tmp_path, online_steps=1000, offline_data=-1, run_name="retain",
+                          online_from=str(shared.checkpoint_dir), **offline))
+    variant.run()
+    for a, b in zip(jax.tree.leaves(_final_state(whole)), jax.tree.leaves(_final_state(variant))):
+        np.testing.assert_array_equal(a, b)
+    strip = lambda rows: [{k: v for k, v in r.items() if k != "wall_time"} for r in rows]
+    for whole_dir, variant_dir in zip(whole.run_dirs, variant.run_dirs):
+        assert strip(_eval_rows(whole_dir)) == strip(_eval_rows(variant_dir))
+        assert [r["phase"] for r in _eval_rows(variant_dir)] == ["offline"] * 3 + ["online"] * 2
+    assert json.loads((variant.run_dirs[0] / "flags.json").read_text())["run"]["online_from"] == str(
+        shared.checkpoint_dir)
+
+    with pytest.raises(CheckpointError, match=r"other values of \['agent.alpha'\]"):
+        Run(_config(tmp_path, online_steps=1000, run_name="other", online_from=str(shared.checkpoint_dir),
+                    **offline), agent_overrides={"alpha": 1.0})
+    with pytest.raises(CheckpointError, match="no checkpoint at the end of its offline phase"):
+        Run(_config(tmp_path, online_steps=1000, run_name="other", online_from=str(tmp_path / "nowhere"),
+                    **offline))
+    assert not list((tmp_path / "exp").glob("*/*/other*"))  # refused before any directory was made
+    with pytest.raises(ValueError, match="give --online-steps > 0"):
+        _config(tmp_path, online_steps=0, online_from=str(shared.checkpoint_dir)).validate()
+
+
 def test_existing_runs_are_never_overwritten(tmp_path, monkeypatch):
     settings = dict(agent="fql", offline_steps=500, online_steps=0, save_interval=500)
     first = Run(_config(tmp_path, **settings))

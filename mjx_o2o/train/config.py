@@ -36,6 +36,7 @@ class RunConfig:
     resume: bool = False
     progress: bool = True
     time_limit_s: float | None = None  # checkpoint and stop before a chunk (+ eval) would pass this wall time
+    online_from: str | None = None  # checkpoint dir of a run whose offline phase this one's online phase goes on from
 
     def validate(self) -> None:
         """Static shapes need the phases to split into whole log chunks; say which flag to change."""
@@ -57,6 +58,8 @@ class RunConfig:
             (self.scan_unroll >= 1, "--scan-unroll must be at least 1"),
             (self.time_limit_s is None or self.time_limit_s > 0, "--time-limit-s must be positive"),
             (self.physics in PHYSICS, f"--physics must be one of {', '.join(PHYSICS)}, not {self.physics!r}"),
+            (self.online_from is None or self.online_steps > 0,
+             "--online-from starts the online phase from another run's offline one: give --online-steps > 0"),
         ]
         problems = [message for ok, message in checks if not ok]
         if problems:

@@ -6,6 +6,7 @@ from __future__ import annotations
 import dataclasses
 import itertools
 import platform
+import shutil
 import time
 from pathlib import Path
 
@@ -26,7 +27,10 @@ from mjx_o2o.train.trainer import RunState, Trainer
 
 # Not settings of the run: how this session drives it, and the name that picks its directory (a run started
 # without --run-name, or renamed fql-2 because fql existed, resumes with --run-name <its directory name>).
-RESUME_IGNORED = ("resume", "progress", "time_limit_s", "run_name")
+RESUME_IGNORED = ("resume", "progress", "time_limit_s", "run_name", "online_from")
+# What an online phase started from another run's offline phase (--online-from) must share with that run: the
+# rest (online steps, envs, O2O options, evaluation) is the new run's own.
+OFFLINE_PHASE_SETTINGS = ("env_name", "agent", "offline_steps", "log_interval", "scan_unroll")
 
 
 def make_env(config: RunConfig, num_runs: int):
@@ -61,6 +65,8 @@ class Run:
                                                   physics=self.config.physics)
         self.dataset_transitions = len(dataset["observations"])
         self.trainer = Trainer(self.config, get_agent(config.agent), self.agent_config, self.env, dataset)
+        if config.online_from and not config.resume:
+            self._check_offline_source(Path(config.online_from))
         self.writes_files = distributed.is_main()  # one process writes the run's files; all save checkpoints
         for d in self.run_dirs if self.writes_files else ():  # after the dataset: a failed load leaves no empty dirs
             d.mkdir(parents=True, exist_ok=True)
@@ -120,10 +126,57 @@ class Run:
             raise CheckpointError(f"--resume: the checkpoint in {self.checkpoint_dir} was made with other values of "
                                   f"{differ}; resume with the original flags or start a new run.")
 
+    def _check_offline_source(self, checkpoint_dir: Path) -> None:
+        """--online-from: that run has a checkpoint at the end of its offline phase, made with this run's settings
+        for that phase; refused before any directory is made."""
+        from mjx_o2o.evaluate import checkpoint_meta, checkpoint_steps
+
+        cfg = self.config
+        steps = checkpoint_steps(checkpoint_dir) if checkpoint_dir.is_dir() else []
+        if cfg.offline_steps not in steps:
+            raise CheckpointError(f"--online-from {checkpoint_dir}: no checkpoint at the end of its offline phase "
+                                  f"(step {cfg.offline_steps}; it has {steps or 'none'}). Give a run's checkpoint "
+                                  "dir (checkpoints/<group>/<env>/<name>) whose offline phase has finished.")
+        source = checkpoint_meta(checkpoint_dir, cfg.offline_steps)["flags"]
+        differ = [k for k in OFFLINE_PHASE_SETTINGS if _jsonable(source["run"][k]) !=
+                  _jsonable(dataclasses.asdict(cfg)[k])]
+        differ += [f"agent.{k}" for k, v in dataclasses.asdict(self.agent_config).items()
+                   if _jsonable(v) != _jsonable(source["agent"].get(k))]
+        if source["runs"] != self.labels:
+            differ.append("seeds/sweep")
+        if source.get("dataset_transitions", self.dataset_transitions) != self.dataset_transitions:
+            differ.append("dataset")
+        if differ:
+            raise CheckpointError(f"--online-from {checkpoint_dir}: that run's offline phase had other values of "
+                                  f"{differ}; give the same flags for its offline phase.")
+        self.offline_source = source
+
+    def _offline_phase_of(self, checkpoint_dir: Path, states: RunState) -> RunState:
+        """`states` with the agent, rng and offline step of another run's finished offline phase, and that run's
+        logs up to there: the result of one run done whole, while O2O variants (retained data, WSRL, ...) share
+        one offline phase."""
+        from mjx_o2o.evaluate import EvalError, RunRef, build_trainer, locate_run
+
+        ref = RunRef(None, checkpoint_dir, self.labels[0], 0, self.offline_source)
+        like = jax.eval_shape(build_trainer(ref).init_states, np.zeros(len(self.labels), np.int32))
+        checkpointer = Checkpointer(checkpoint_dir)
+        try:
+            offline, _ = checkpointer.restore(like, self.config.offline_steps)
+        finally:
+            checkpointer.close()
+        for label, run_dir in zip(self.labels, self.run_dirs if self.writes_files else ()):
+            try:
+                source_dir = locate_run(checkpoint_dir, label).run_dir
+            except EvalError as err:
+                raise CheckpointError(f"--online-from {checkpoint_dir}: its logs are needed too. {err}") from err
+            for log in ("train.csv", "eval.csv"):
+                shutil.copyfile(source_dir / log, run_dir / log)
+        return states.replace(agent=offline.agent, rng=offline.rng, offline_step=offline.offline_step)
+
     # --- the run -------------------------------------------------------------------------------------------------
     def run(self, stop_after: int | None = None) -> RunOutputs:
         """Run to the end, or return after the first checkpoint at or past step `stop_after` (a preemption), or
-        after the chunk that passes `--time-limit-s` (checkpointed there, so `--resume` goes on from it)."""
+        before a chunk that would pass `--time-limit-s` (checkpointed there, so `--resume` goes on from it)."""
         cfg, trainer = self.config, self.trainer
         checkpointer = Checkpointer(self.checkpoint_dir)
         states = trainer.shard(trainer.init_states(self.run_seeds, self.hparams))  # restored into these shardings
@@ -135,10 +188,12 @@ class Run:
             self._check_resumable(meta)
             bridged = meta["bridged"]
             timing.update(meta.get("timing", {}))  # the wall clock of the whole run, over all its sessions
+        elif cfg.online_from:
+            states = trainer.shard(self._offline_phase_of(Path(cfg.online_from), states))
         timing["sessions"] += 1
         step = sum(_steps(states))
         timing["devices"], timing["sharded_axis"] = trainer.num_shards, trainer.shard_axis
-        train_logs, eval_logs = self._open_logs(states, truncate_after=step if cfg.resume else None)
+        train_logs, eval_logs = self._open_logs(states, truncate_after=step if cfg.resume or cfg.online_from else None)
         for d, seed, point in zip(self.run_dirs if self.writes_files else (), self.run_seeds, self.run_points):
             flags = self._flags()
             flags["seed"] = seed
