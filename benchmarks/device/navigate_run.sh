@@ -15,6 +15,11 @@
 # plus ".gpu_carry/experts" where experts were carried home rather than kept in git):
 #   [RESUME=--resume] [SPEED_S=<s>] bash benchmarks/device/navigate_run.sh <seconds this call may take>
 # SPEED_S keeps that many seconds after training for antsoccer_speed.py's env-steps/s sweep (into exp-nav.tgz).
+# VARIANT=<run name> trains an online phase instead (issue #6): `--online-from` the staged offline run (its pieces
+# restored as for a resume), ONLINE_STEPS (default 100000) env steps, TRAIN_FLAGS the variant's own flags (e.g.
+# "--offline-data -1 --num-envs 250 --eval-interval 50000"); the variant's checkpoint is what comes home.
+# OGBENCH_EPISODES=<n> scores a finished run's final checkpoints in OGBench's own CPU env on the machine's cores
+# (`mjx-o2o eval --sim ogbench`, into each run dir's eval_ogbench.csv, home in exp-nav.tgz).
 set -u
 BUDGET=${1:?seconds}
 T0=$(date +%s)
@@ -25,6 +30,10 @@ export MJX_O2O_EXPERTS=${MJX_O2O_EXPERTS:-/tmp/experts} MJX_O2O_DATA=${MJX_O2O_D
 OUT=${OUT:-/tmp/out}
 EXP=exp/nav
 CKPT=checkpoints/nav/antsoccer-arena-navigate-singletask-task1-v0/fql
+RUN_NAME=fql ONLINE="--online-steps 0"
+if [ -n "${VARIANT:-}" ]; then
+  RUN_NAME=$VARIANT ONLINE="--online-steps ${ONLINE_STEPS:-100000} --online-from $CKPT"
+fi
 STEM=$MJX_O2O_DATA/antsoccer-arena-navigate-v0
 mkdir -p "$OUT" $EXP $MJX_O2O_EXPERTS
 restore_run $CKPT || exit 4
@@ -49,19 +58,29 @@ if [ ! -f $STEM.manifest.json ]; then
   cp $STEM.manifest.json "$OUT/navigate-manifest.json"  # home at once: statistics and rate; the tar has it too
   check_dataset $EXP $STEM
 fi
-LEFT=$(( BUDGET - ($(date +%s) - T0) - ${MARGIN:-60} - ${SPEED_S:-0} ))
+RESERVE=${SPEED_S:-0}  # kept after training: the speed sweep, and OGBENCH_S (default 60) for the ogbench scoring
+[ -n "${OGBENCH_EPISODES:-}" ] && RESERVE=$(( RESERVE + ${OGBENCH_S:-60} ))
+LEFT=$(( BUDGET - ($(date +%s) - T0) - ${MARGIN:-60} - RESERVE ))
 if [ $LEFT -ge ${MIN_TRAIN_S:-90} ]; then  # below that the compile and the step-0 evaluation would be all of it
   echo "training for at most ${LEFT}s"
   progress_start $EXP "$OUT"
   python3 -c "from mjx_o2o.cli import main; main()" train --agent fql \
-    --env antsoccer-arena-navigate-singletask-task1-v0 --seeds ${SEEDS:-0,1} --online-steps 0 --run-group nav \
-    --run-name fql --time-limit-s $LEFT --no-progress ${RESUME:-} ${TRAIN_FLAGS:-} > $EXP/train-$(date +%H%M%S).log 2>&1
+    --env antsoccer-arena-navigate-singletask-task1-v0 --seeds ${SEEDS:-0,1} $ONLINE --run-group nav \
+    --run-name $RUN_NAME --time-limit-s $LEFT --no-progress ${RESUME:-} ${TRAIN_FLAGS:-} > $EXP/train-$(date +%H%M%S).log 2>&1
   echo "train rc=$? $(( $(date +%s) - T0 ))s"
   progress_stop "$OUT"
   grep -v "^Module " $(ls -t $EXP/train*.log | head -1) | tail -n 4 | cut -c1-400
   tail -n 3 $EXP/*/*/eval.csv 2>/dev/null | cut -c1-300
 else
   echo "no training: ${LEFT}s left of the call is under MIN_TRAIN_S"
+fi
+if [ -n "${OGBENCH_EPISODES:-}" ] && grep -qs '"finished": true' $EXP/*/${RUN_NAME}_seed*/timing.json; then
+  for seed in $(echo ${SEEDS:-0,1} | tr , ' '); do
+    python3 -c "from mjx_o2o.cli import main; main()" eval --sim ogbench $(dirname $CKPT)/$RUN_NAME --run seed$seed \
+      --episodes $OGBENCH_EPISODES --workers $(nproc) >> $EXP/eval-ogbench.log 2>&1
+    echo "ogbench eval seed$seed rc=$? $(( $(date +%s) - T0 ))s"
+  done
+  grep "success" $EXP/eval-ogbench.log | cut -c1-200
 fi
 if [ "${SPEED_S:-0}" -gt 0 ]; then  # the arena's env-steps/s at the batch sizes #5 still lacks
   timeout $SPEED_S python3 benchmarks/antsoccer_speed.py --batches ${BATCHES:-1,64,512,8,2048} \
@@ -70,5 +89,5 @@ if [ "${SPEED_S:-0}" -gt 0 ]; then  # the arena's env-steps/s at the batch sizes
 fi
 rm -f "$OUT/navigate-manifest.json"
 tar czf "$OUT/exp-nav.tgz" $EXP
-pack_run $CKPT $EXP $STEM "$OUT"
+pack_run $(dirname $CKPT)/$RUN_NAME $EXP $STEM "$OUT"
 ls -la "$OUT"
