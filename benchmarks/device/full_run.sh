@@ -8,6 +8,10 @@
 # ($WORKERS, default 16) into /tmp/refdata, and names the run <agent>-<physics>-ogbench-data; carry
 # [".gpu_carry/warp/part2", ".gpu_carry/ogbench_cpu", ".gpu_carry/warp/opt", ".gpu_carry/scenes"] (no .whl:
 # ogbench_cpu_setup.sh's bundle holds the small wheels, the slim tar mujoco + mujoco-mjx).
+# VARIANT=<run name> (issue #6) trains only an online phase, `--online-from` this run's finished offline phase
+# (e.g. #4's run made with TRAIN_FLAGS="--online-steps 0", its pieces staged as for a resume); TRAIN_FLAGS then
+# holds the variant's own flags ("--offline-data -1 --replay-buffer-capacity 1100000"), and the variant's
+# checkpoint is what is packed.
 # Usage, from the repo root on the device:
 #   SEEDS=0 [AGENT=ifql AGENT_FLAGS=...] bash benchmarks/device/full_run.sh <seconds this call may take> [--resume]
 # Needs wheels + warp (benchmarks/device/setup.sh). Copies the run dirs with the logs and the manifest (one tar: $OUT
@@ -38,6 +42,10 @@ case $BACKEND in
   *) echo "BACKEND must be mjx or ogbench-cpu, not $BACKEND"; exit 2 ;;
 esac
 CKPT=checkpoints/full/$TASK_ENV/$RUN_NAME
+FROM=
+if [ -n "${VARIANT:-}" ]; then
+  FROM="--online-from $CKPT" RUN_NAME=$VARIANT
+fi
 EXP=exp/full
 STEM=$MJX_O2O_DATA/$DATASET
 LOGS=$EXP/logs  # inside the run dirs' tar: $OUT returns 8 files at most, most of them the run's pieces
@@ -61,11 +69,11 @@ echo "training for at most ${LEFT}s"
 progress_start $EXP "$OUT"
 python3 -c "from mjx_o2o.cli import main; main()" train --env $TASK_ENV --agent $AGENT \
   ${AGENT_FLAGS:-} --seeds ${SEEDS:-0} --physics $PHYSICS --num-envs ${NUM_ENVS:-250} --eval-episodes 50 \
-  --run-group full --run-name $RUN_NAME --time-limit-s $LEFT --no-progress $RESUME ${TRAIN_FLAGS:-} \
+  --run-group full --run-name $RUN_NAME --time-limit-s $LEFT --no-progress $RESUME $FROM ${TRAIN_FLAGS:-} \
   > $LOGS/train${RESUME:+-resume}-$(date +%H%M%S).log 2>&1
 echo "train rc=$? $(( $(date +%s) - T0 ))s"
 progress_stop "$OUT"
 grep -v "^Module " $(ls -t $LOGS/train*.log | head -1) | tail -n 4 | cut -c1-400
 tail -n 3 $EXP/*/*/eval.csv | cut -c1-300
 tar czf "$OUT/exp-full.tgz" $EXP
-pack_run $CKPT $EXP $STEM "$OUT"
+pack_run $(dirname $CKPT)/$RUN_NAME $EXP $STEM "$OUT"
