@@ -112,16 +112,22 @@ class Run:
                 "dataset_transitions": self.dataset_transitions, "version": __version__, "jax": jax.__version__,
                 "device": str(jax.devices()[0].device_kind), "host": platform.node()}
 
-    def _check_resumable(self, meta: dict) -> None:
-        # A run setting newer than the checkpoint (absent from its flags) ran as that setting's default does.
-        saved = {**dataclasses.asdict(RunConfig()), **meta["flags"]["run"],
-                 **{f"agent.{k}": v for k, v in meta["flags"]["agent"].items()}}
+    def _differing_settings(self, flags: dict, compared) -> list[str]:
+        """The settings where a checkpoint's `flags` differ from this run's: the run settings `compared` keeps,
+        every agent hyper-parameter, and the seeds/sweep. A run setting newer than the checkpoint (absent from its
+        flags) ran as that setting's default does."""
+        saved = {**dataclasses.asdict(RunConfig()), **flags["run"],
+                 **{f"agent.{k}": v for k, v in flags["agent"].items()}}
         now = {**dataclasses.asdict(self.config), **{f"agent.{k}": v for k, v in
                                                     dataclasses.asdict(self.agent_config).items()}}
-        differ = sorted(k for k in now if k not in RESUME_IGNORED and
+        differ = sorted(k for k in now if (k.startswith("agent.") or compared(k)) and
                         _jsonable(now[k]) != _jsonable(saved.get(k)))
-        if meta["flags"].get("runs") != self.labels:
+        if flags.get("runs") != self.labels:
             differ.append("seeds/sweep")
+        return differ
+
+    def _check_resumable(self, meta: dict) -> None:
+        differ = self._differing_settings(meta["flags"], lambda k: k not in RESUME_IGNORED)
         if differ:
             raise CheckpointError(f"--resume: the checkpoint in {self.checkpoint_dir} was made with other values of "
                                   f"{differ}; resume with the original flags or start a new run.")
@@ -138,12 +144,7 @@ class Run:
                                   f"(step {cfg.offline_steps}; it has {steps or 'none'}). Give a run's checkpoint "
                                   "dir (checkpoints/<group>/<env>/<name>) whose offline phase has finished.")
         source = checkpoint_meta(checkpoint_dir, cfg.offline_steps)["flags"]
-        differ = [k for k in OFFLINE_PHASE_SETTINGS if _jsonable(source["run"][k]) !=
-                  _jsonable(dataclasses.asdict(cfg)[k])]
-        differ += [f"agent.{k}" for k, v in dataclasses.asdict(self.agent_config).items()
-                   if _jsonable(v) != _jsonable(source["agent"].get(k))]
-        if source["runs"] != self.labels:
-            differ.append("seeds/sweep")
+        differ = self._differing_settings(source, lambda k: k in OFFLINE_PHASE_SETTINGS)
         if source.get("dataset_transitions", self.dataset_transitions) != self.dataset_transitions:
             differ.append("dataset")
         if differ:
@@ -179,7 +180,10 @@ class Run:
         before a chunk that would pass `--time-limit-s` (checkpointed there, so `--resume` goes on from it)."""
         cfg, trainer = self.config, self.trainer
         checkpointer = Checkpointer(self.checkpoint_dir)
-        states = trainer.shard(trainer.init_states(self.run_seeds, self.hparams))  # restored into these shardings
+        states = trainer.init_states(self.run_seeds, self.hparams)
+        if cfg.online_from and not cfg.resume:
+            states = self._offline_phase_of(Path(cfg.online_from), states)
+        states = trainer.shard(states)  # a resume restores into these shardings
         bridged = False
         timing = {"compile_s": 0.0, "offline_s": 0.0, "online_s": 0.0, "eval_s": 0.0, "checkpoint_s": 0.0,
                   "host_s": 0.0, "total_s": 0.0, "sessions": 0}
@@ -188,8 +192,6 @@ class Run:
             self._check_resumable(meta)
             bridged = meta["bridged"]
             timing.update(meta.get("timing", {}))  # the wall clock of the whole run, over all its sessions
-        elif cfg.online_from:
-            states = trainer.shard(self._offline_phase_of(Path(cfg.online_from), states))
         timing["sessions"] += 1
         step = sum(_steps(states))
         timing["devices"], timing["sharded_axis"] = trainer.num_shards, trainer.shard_axis
