@@ -11,7 +11,10 @@
 # VARIANT=<run name> (issue #6) trains only an online phase, `--online-from` this run's finished offline phase
 # (e.g. #4's run made with TRAIN_FLAGS="--online-steps 0", its pieces staged as for a resume); TRAIN_FLAGS then
 # holds the variant's own flags ("--offline-data -1 --replay-buffer-capacity 1100000"), and the variant's
-# checkpoint is what is packed.
+# checkpoint is what is packed while it is unfinished (a finished one's curves and scores suffice).
+# OGBENCH_EPISODES=<n> scores a finished run's final checkpoints in OGBench's own CPU env on the machine's cores
+# (`mjx-o2o eval --sim ogbench`, into each run dir's eval_ogbench.csv, home in exp-full.tgz); it needs ogbench,
+# so carry the BACKEND=ogbench-cpu set above.
 # Usage, from the repo root on the device:
 #   SEEDS=0 [AGENT=ifql AGENT_FLAGS=...] bash benchmarks/device/full_run.sh <seconds this call may take> [--resume]
 # Needs wheels + warp (benchmarks/device/setup.sh). Copies the run dirs with the logs and the manifest (one tar: $OUT
@@ -25,7 +28,7 @@ BUDGET=${1:?seconds}
 RESUME=${2:-}
 T0=$(date +%s)
 BACKEND=${BACKEND:-mjx}
-if [ "$BACKEND" = ogbench-cpu ] && [ -z "${SETUP:-}" ]; then
+if { [ "$BACKEND" = ogbench-cpu ] || [ -n "${OGBENCH_EPISODES:-}" ]; } && [ -z "${SETUP:-}" ]; then
   source benchmarks/device/ogbench_cpu_setup.sh || exit 3
 fi
 source ${SETUP:-benchmarks/device/setup.sh}
@@ -64,7 +67,10 @@ if [ ! -f $STEM.manifest.json ]; then
   cp $STEM.manifest.json $LOGS/
   check_dataset $EXP $STEM
 fi
-LEFT=$(( BUDGET - ($(date +%s) - T0) - ${MARGIN:-75} ))  # margin: dataset load before the clock, last chunk, save, copy
+RESERVE=0  # kept after training for the ogbench scoring
+[ -n "${OGBENCH_EPISODES:-}" ] && RESERVE=${OGBENCH_S:-60}
+# margin: dataset load before the clock, last chunk, save, copy
+LEFT=$(( BUDGET - ($(date +%s) - T0) - ${MARGIN:-75} - RESERVE ))
 echo "training for at most ${LEFT}s"
 progress_start $EXP "$OUT"
 python3 -c "from mjx_o2o.cli import main; main()" train --env $TASK_ENV --agent $AGENT \
@@ -75,5 +81,18 @@ echo "train rc=$? $(( $(date +%s) - T0 ))s"
 progress_stop "$OUT"
 grep -v "^Module " $(ls -t $LOGS/train*.log | head -1) | tail -n 4 | cut -c1-400
 tail -n 3 $EXP/*/*/eval.csv | cut -c1-300
+if [ -n "${OGBENCH_EPISODES:-}" ] && grep -qs '"finished": true' $EXP/*/${RUN_NAME}_seed*/timing.json; then
+  for seed in $(echo ${SEEDS:-0} | tr , ' '); do
+    python3 -c "from mjx_o2o.cli import main; main()" eval --sim ogbench $(dirname $CKPT)/$RUN_NAME --run seed$seed \
+      --episodes $OGBENCH_EPISODES --workers $(nproc) >> $LOGS/eval-ogbench.log 2>&1
+    echo "ogbench eval seed$seed rc=$? $(( $(date +%s) - T0 ))s"
+  done
+  grep "success" $LOGS/eval-ogbench.log | cut -c1-200
+fi
 tar czf "$OUT/exp-full.tgz" $EXP
-pack_run $(dirname $CKPT)/$RUN_NAME $EXP $STEM "$OUT"
+if [ -n "${VARIANT:-}" ] && grep -qs '"finished": true' $EXP/*/${RUN_NAME}_seed*/timing.json; then
+  echo "the finished variant is not packed: its replay buffer can hold the whole dataset (hundreds of MB), and"\
+    "its curves and scores are in the run dirs' tar"
+else
+  pack_run $(dirname $CKPT)/$RUN_NAME $EXP $STEM "$OUT"
+fi

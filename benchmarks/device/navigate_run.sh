@@ -17,7 +17,8 @@
 # SPEED_S keeps that many seconds after training for antsoccer_speed.py's env-steps/s sweep (into exp-nav.tgz).
 # VARIANT=<run name> trains an online phase instead (issue #6): `--online-from` the staged offline run (its pieces
 # restored as for a resume), ONLINE_STEPS (default 100000) env steps, TRAIN_FLAGS the variant's own flags (e.g.
-# "--offline-data -1 --num-envs 250 --eval-interval 50000"); the variant's checkpoint is what comes home.
+# "--offline-data -1 --num-envs 250 --eval-interval 50000"); an unfinished variant's checkpoint is what comes home
+# (a finished one is not packed: its curves and scores suffice).
 # OGBENCH_EPISODES=<n> scores a finished run's final checkpoints in OGBench's own CPU env on the machine's cores
 # (`mjx-o2o eval --sim ogbench`, into each run dir's eval_ogbench.csv, home in exp-nav.tgz).
 set -u
@@ -89,5 +90,10 @@ if [ "${SPEED_S:-0}" -gt 0 ]; then  # the arena's env-steps/s at the batch sizes
 fi
 rm -f "$OUT/navigate-manifest.json"
 tar czf "$OUT/exp-nav.tgz" $EXP
-pack_run $(dirname $CKPT)/$RUN_NAME $EXP $STEM "$OUT"
+if [ -n "${VARIANT:-}" ] && grep -qs '"finished": true' $EXP/*/${RUN_NAME}_seed*/timing.json; then
+  echo "the finished variant is not packed: its replay buffer can hold the whole dataset (hundreds of MB), and"\
+    "its curves and scores are in the run dirs' tar"
+else
+  pack_run $(dirname $CKPT)/$RUN_NAME $EXP $STEM "$OUT"
+fi
 ls -la "$OUT"
