@@ -71,16 +71,21 @@ RESERVE=0  # kept after training for the ogbench scoring
 [ -n "${OGBENCH_EPISODES:-}" ] && RESERVE=${OGBENCH_S:-60}
 # margin: dataset load before the clock, last chunk, save, copy
 LEFT=$(( BUDGET - ($(date +%s) - T0) - ${MARGIN:-75} - RESERVE ))
-echo "training for at most ${LEFT}s"
-progress_start $EXP "$OUT"
-python3 -c "from mjx_o2o.cli import main; main()" train --env $TASK_ENV --agent $AGENT \
-  ${AGENT_FLAGS:-} --seeds ${SEEDS:-0} --physics $PHYSICS --num-envs ${NUM_ENVS:-250} --eval-episodes 50 \
-  --run-group full --run-name $RUN_NAME --time-limit-s $LEFT --no-progress $RESUME $FROM ${TRAIN_FLAGS:-} \
-  > $LOGS/train${RESUME:+-resume}-$(date +%H%M%S).log 2>&1
-echo "train rc=$? $(( $(date +%s) - T0 ))s"
-progress_stop "$OUT"
-grep -v "^Module " $(ls -t $LOGS/train*.log | head -1) | tail -n 4 | cut -c1-400
-tail -n 3 $EXP/*/*/eval.csv | cut -c1-300
+if [ $LEFT -ge ${MIN_TRAIN_S:-90} ]; then  # below that the compile and the step-0 evaluation would be all of it
+  echo "training for at most ${LEFT}s"
+  progress_start $EXP "$OUT"
+  python3 -c "from mjx_o2o.cli import main; main()" train --env $TASK_ENV --agent $AGENT \
+    ${AGENT_FLAGS:-} --seeds ${SEEDS:-0} --physics $PHYSICS --num-envs ${NUM_ENVS:-250} --eval-episodes 50 \
+    --run-group full --run-name $RUN_NAME --time-limit-s $LEFT --no-progress $RESUME $FROM ${TRAIN_FLAGS:-} \
+    > $LOGS/train${RESUME:+-resume}-$(date +%H%M%S).log 2>&1
+  echo "train rc=$? $(( $(date +%s) - T0 ))s"
+  progress_stop "$OUT"
+  grep -v "^Module " $(ls -t $LOGS/train*.log | head -1) | tail -n 4 | cut -c1-400
+  tail -n 3 $EXP/*/*/eval.csv 2>/dev/null | cut -c1-300
+else  # the dataset stays on the warm machine for the next call
+  echo "no training: ${LEFT}s left of the call is under MIN_TRAIN_S; the next call trains (with --resume only" \
+    "where an earlier call trained the run)"
+fi
 if [ -n "${OGBENCH_EPISODES:-}" ] && grep -qs '"finished": true' $EXP/*/${RUN_NAME}_seed*/timing.json; then
   for seed in $(echo ${SEEDS:-0} | tr , ' '); do
     python3 -c "from mjx_o2o.cli import main; main()" eval --sim ogbench $(dirname $CKPT)/$RUN_NAME --run seed$seed \
