@@ -1,8 +1,13 @@
 """Shared CPU fixtures: one generated point-mass dataset per session, in a temporary data dir."""
 
 import os
+import subprocess
+import sys
+from pathlib import Path
 
 import pytest
+
+BENCHMARKS = Path(__file__).resolve().parents[1] / "benchmarks"
 
 
 @pytest.fixture(scope="session", autouse=True)
@@ -38,3 +43,12 @@ def pointmass_dataset(pointmass, data_dir):
     from mjx_o2o.data.datasets import load_for_env
 
     return load_for_env("pointmass", pointmass)
+
+
+@pytest.fixture(scope="session")
+def run_benchmark():
+    """Runs a benchmarks/ script as a user runs it, its output captured."""
+    def run(script: str, *args) -> subprocess.CompletedProcess:
+        return subprocess.run([sys.executable, str(BENCHMARKS / script), *map(str, args)], capture_output=True,
+                              text=True)
+    return run

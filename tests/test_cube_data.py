@@ -6,9 +6,6 @@ generated files); everything else is cheap.
 """
 
 import json
-import subprocess
-import sys
-from pathlib import Path
 
 import jax
 import jax.numpy as jnp
@@ -22,13 +19,6 @@ from mjx_o2o.data.generate import generate_dataset
 
 MJX_EPISODES, MJX_STEPS = 2, 60
 XYZ_CENTER = np.array([0.425, 0.0, 0.0])
-BENCHMARKS = Path(__file__).resolve().parents[1] / "benchmarks"
-
-
-def run_benchmark(script: str, *args) -> subprocess.CompletedProcess:
-    """A benchmarks/ script as a user runs it, its output captured."""
-    return subprocess.run([sys.executable, str(BENCHMARKS / script), *map(str, args)], capture_output=True, text=True)
-
 
 @pytest.fixture(scope="module")
 def cube_single():
@@ -220,7 +210,7 @@ def test_interrupted_reference_generation_goes_on_where_it_stopped(tmp_path, mon
     assert files[0] == files[1]  # the saved parts are gone once the files are written
 
 
-def test_episode_hashes_tell_same_data_from_other(tmp_path):
+def test_episode_hashes_tell_same_data_from_other(tmp_path, run_benchmark):
     """benchmarks/episode_hashes.py: a file's episodes replayed equal it; another seed's and an edited file don't."""
     train, _ = generate_dataset("cube-single", tmp_path, seed=4, num_episodes=2, steps_per_episode=20,
                                 backend="ogbench-cpu", workers=1)
@@ -258,7 +248,7 @@ def test_mjx_files_are_ogbench_format(mjx_files):
     assert stats["grasping_fraction"] > 0.1 and stats["cube_path_length_per_episode"] > 0.05
 
 
-def test_backends_compare_from_their_manifests(mjx_files, tmp_path):
+def test_backends_compare_from_their_manifests(mjx_files, tmp_path, run_benchmark):
     """benchmarks/cube_data_compare.py --manifests: the full-size comparison, from what each run recorded."""
     generate_dataset("cube-single", tmp_path, seed=5, num_episodes=2, steps_per_episode=MJX_STEPS,
                      backend="ogbench-cpu", workers=1)

@@ -3,9 +3,6 @@ episodes in ogbench's CPU env over worker processes, and bad input ends in one c
 
 import csv
 import json
-import subprocess
-import sys
-from pathlib import Path
 
 import jax
 import numpy as np
@@ -113,7 +110,7 @@ def test_ogbench_workers_roll_cube_episodes_with_a_fresh_policy():
     assert np.isfinite(stats["episode_return"]) and -5.0 <= stats["episode_return"] <= 0.0
 
 
-def test_transfer_result_pairs_each_seeds_newest_ogbench_row_with_its_mjx_eval(tmp_path):
+def test_transfer_result_pairs_each_seeds_newest_ogbench_row_with_its_mjx_eval(tmp_path, run_benchmark):
     """benchmarks/transfer_result.py: per seed, the newest ogbench row of the asked episode count, the run's own
     MJX success at that step beside it, mean and std across seeds; a run dir never re-scored is an error."""
     header = "date,sim,step,episodes,deterministic,success_rate,episode_return,episode_length,workers,checkpoint_dir\n"
@@ -127,21 +124,17 @@ def test_transfer_result_pairs_each_seeds_newest_ogbench_row_with_its_mjx_eval(t
                                             "2026-12-16T11:05:00,ogbench,500,4,False,0.25,-1,2,2,c\n"
                                             "2026-12-16T11:06:00,mjx,500,200,False,0.5,-1,2,1,c\n")
         dirs.append(run_dir)
-    script = Path(__file__).resolve().parents[1] / "benchmarks" / "transfer_result.py"
     out = tmp_path / "transfer.json"
-    common = ["--checkpoint", "two seeds", "--command", "mjx-o2o eval ...", "--date", "2026-12-16", "--out", str(out)]
-    done = subprocess.run([sys.executable, str(script), "--run-dir", *map(str, dirs), "--episodes", "200", *common],
-                          capture_output=True, text=True)
+    common = ["--checkpoint", "two seeds", "--command", "mjx-o2o eval ...", "--date", "2026-12-16", "--out", out]
+    done = run_benchmark("transfer_result.py", "--run-dir", *dirs, "--episodes", 200, *common)
     assert done.returncode == 0, done.stderr
     result = json.loads(out.read_text())
     assert [(r["seed"], r["success_rate"], r["mjx_success_rate_same_step"]) for r in result["rows"]] == [
         (0, 0.79, 0.72), (1, 0.76, 0.64)]
     assert result["across_seeds"]["success_mean"] == pytest.approx(0.775)
     assert result["across_seeds"]["success_std"] == pytest.approx(0.015)
-    newest = subprocess.run([sys.executable, str(script), "--run-dir", str(dirs[0]), *common],
-                            capture_output=True, text=True)
+    newest = run_benchmark("transfer_result.py", "--run-dir", dirs[0], *common)
     assert newest.returncode == 0 and json.loads(out.read_text())["rows"][0]["success_rate"] == 0.25
     (dirs[1] / RESULTS_FILE).unlink()
-    missing = subprocess.run([sys.executable, str(script), "--run-dir", *map(str, dirs), *common],
-                             capture_output=True, text=True)
+    missing = run_benchmark("transfer_result.py", "--run-dir", *dirs, *common)
     assert missing.returncode != 0 and "mjx-o2o eval --sim ogbench" in missing.stderr
