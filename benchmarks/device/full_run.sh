@@ -86,18 +86,8 @@ else  # the dataset stays on the warm machine for the next call
   echo "no training: ${LEFT}s left of the call is under MIN_TRAIN_S; the next call trains (with --resume only" \
     "where an earlier call trained the run)"
 fi
-if [ -n "${OGBENCH_EPISODES:-}" ] && grep -qs '"finished": true' $EXP/*/${RUN_NAME}_seed*/timing.json; then
-  for seed in $(echo ${SEEDS:-0} | tr , ' '); do
-    python3 -c "from mjx_o2o.cli import main; main()" eval --sim ogbench $(dirname $CKPT)/$RUN_NAME --run seed$seed \
-      --episodes $OGBENCH_EPISODES --workers $(nproc) >> $LOGS/eval-ogbench.log 2>&1
-    echo "ogbench eval seed$seed rc=$? $(( $(date +%s) - T0 ))s"
-  done
-  grep "success" $LOGS/eval-ogbench.log | cut -c1-200
+if [ -n "${OGBENCH_EPISODES:-}" ] && run_finished $EXP $RUN_NAME; then
+  SEEDS=${SEEDS:-0} score_ogbench $(dirname $CKPT)/$RUN_NAME $LOGS/eval-ogbench.log
 fi
 tar czf "$OUT/exp-full.tgz" $EXP
-if [ -n "${VARIANT:-}" ] && grep -qs '"finished": true' $EXP/*/${RUN_NAME}_seed*/timing.json; then
-  echo "the finished variant is not packed: its replay buffer can hold the whole dataset (hundreds of MB), and"\
-    "its curves and scores are in the run dirs' tar"
-else
-  pack_run $(dirname $CKPT)/$RUN_NAME $EXP $STEM "$OUT"
-fi
+pack_unless_finished_variant $(dirname $CKPT)/$RUN_NAME $EXP $STEM "$OUT"

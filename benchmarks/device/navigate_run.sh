@@ -75,13 +75,8 @@ if [ $LEFT -ge ${MIN_TRAIN_S:-90} ]; then  # below that the compile and the step
 else
   echo "no training: ${LEFT}s left of the call is under MIN_TRAIN_S"
 fi
-if [ -n "${OGBENCH_EPISODES:-}" ] && grep -qs '"finished": true' $EXP/*/${RUN_NAME}_seed*/timing.json; then
-  for seed in $(echo ${SEEDS:-0,1} | tr , ' '); do
-    python3 -c "from mjx_o2o.cli import main; main()" eval --sim ogbench $(dirname $CKPT)/$RUN_NAME --run seed$seed \
-      --episodes $OGBENCH_EPISODES --workers $(nproc) >> $EXP/eval-ogbench.log 2>&1
-    echo "ogbench eval seed$seed rc=$? $(( $(date +%s) - T0 ))s"
-  done
-  grep "success" $EXP/eval-ogbench.log | cut -c1-200
+if [ -n "${OGBENCH_EPISODES:-}" ] && run_finished $EXP $RUN_NAME; then
+  SEEDS=${SEEDS:-0,1} score_ogbench $(dirname $CKPT)/$RUN_NAME $EXP/eval-ogbench.log
 fi
 if [ "${SPEED_S:-0}" -gt 0 ]; then  # the arena's env-steps/s at the batch sizes #5 still lacks
   timeout $SPEED_S python3 benchmarks/antsoccer_speed.py --batches ${BATCHES:-1,64,512,8,2048} \
@@ -90,10 +85,5 @@ if [ "${SPEED_S:-0}" -gt 0 ]; then  # the arena's env-steps/s at the batch sizes
 fi
 rm -f "$OUT/navigate-manifest.json"
 tar czf "$OUT/exp-nav.tgz" $EXP
-if [ -n "${VARIANT:-}" ] && grep -qs '"finished": true' $EXP/*/${RUN_NAME}_seed*/timing.json; then
-  echo "the finished variant is not packed: its replay buffer can hold the whole dataset (hundreds of MB), and"\
-    "its curves and scores are in the run dirs' tar"
-else
-  pack_run $(dirname $CKPT)/$RUN_NAME $EXP $STEM "$OUT"
-fi
+pack_unless_finished_variant $(dirname $CKPT)/$RUN_NAME $EXP $STEM "$OUT"
 ls -la "$OUT"

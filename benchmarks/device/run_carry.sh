@@ -86,3 +86,27 @@ progress_stop() {  # progress_stop <out dir>: end the loop (and its sleep or tar
   wait $PROGRESS_PID 2>/dev/null
   rm -f "$1/progress.tgz" "$1/progress.tgz.part"
 }
+
+run_finished() {  # run_finished <exp dir> <run name>: every seed of the run wrote timing.json with "finished": true
+  grep -qs '"finished": true' "$1"/*/"$2"_seed*/timing.json
+}
+
+score_ogbench() {  # score_ogbench <checkpoint dir of the program> <log>: with OGBENCH_EPISODES set, each of $SEEDS'
+  # final checkpoints in OGBench's own CPU env on the machine's cores (appended to each run dir's eval_ogbench.csv)
+  local ckpt=$1 log=$2 seed
+  for seed in $(echo ${SEEDS:-0} | tr , ' '); do
+    python3 -c "from mjx_o2o.cli import main; main()" eval --sim ogbench "$ckpt" --run seed$seed \
+      --episodes $OGBENCH_EPISODES --workers $(nproc) >> "$log" 2>&1
+    echo "ogbench eval seed$seed rc=$? $(( $(date +%s) - T0 ))s"
+  done
+  grep "success" "$log" | cut -c1-200
+}
+
+pack_unless_finished_variant() {  # same arguments as pack_run: a finished VARIANT is not packed, its replay buffer
+  # can hold the whole dataset (hundreds of MB), and its curves and scores travel in the run dirs' tar
+  if [ -n "${VARIANT:-}" ] && run_finished "$2" "$(basename "$1")"; then
+    echo "the finished variant is not packed: its curves and scores are in the run dirs' tar"
+  else
+    pack_run "$@"
+  fi
+}
