@@ -87,7 +87,8 @@ progress_stop() {  # progress_stop <out dir>: end the loop (and its sleep or tar
   rm -f "$1/progress.tgz" "$1/progress.tgz.part"
 }
 
-run_finished() {  # run_finished <exp dir> <run name>: every seed of the run wrote timing.json with "finished": true
+run_finished() {  # run_finished <exp dir> <run name>: a seed of the run wrote timing.json with "finished": true
+  # (its seeds are one program, so they finish together)
   grep -qs '"finished": true' "$1"/*/"$2"_seed*/timing.json
 }
 
