@@ -149,7 +149,7 @@ def build_trainer(ref: RunRef, eval_episodes: int | None = None, eval_determinis
     """The run's trainer, rebuilt from its flags; its evaluation uses the given episode count and action mode."""
     from mjx_o2o.agents import get_agent
     from mjx_o2o.agents.common import config_from_dict
-    from mjx_o2o.data.datasets import load_for_env
+    from mjx_o2o.data.datasets import load_for_env, stand_in_dataset
     from mjx_o2o.train.config import RunConfig
     from mjx_o2o.train.run import make_env
     from mjx_o2o.train.trainer import Trainer
@@ -178,15 +178,6 @@ def dataset_size_of_state(ref: RunRef) -> int | None:
     if ref.flags["run"].get("offline_data", 0) == 0:
         return 1
     return ref.flags.get("dataset_transitions")
-
-
-def stand_in_dataset(env, size: int) -> dict[str, np.ndarray]:
-    """Zeros in the dataset's shapes (read-only views of one zero), so a policy evaluates without its large, maybe
-    absent dataset: evaluation reads only the agent, and the dataset's size alone shapes the rest of the state."""
-    from mjx_o2o.data.buffer import transition_shapes
-
-    return {k: np.broadcast_to(np.float32(0), (size, *shape))
-            for k, shape in transition_shapes(env.observation_size, env.action_size).items()}
 
 
 def load_agent_state(trainer, ref: RunRef, step: int):

@@ -11,7 +11,8 @@
 # VARIANT=<run name> (issue #6) trains only an online phase, `--online-from` this run's finished offline phase
 # (e.g. #4's run made with TRAIN_FLAGS="--online-steps 0", its pieces staged as for a resume); TRAIN_FLAGS then
 # holds the variant's own flags ("--offline-data -1 --replay-buffer-capacity 1100000"), and the variant's
-# checkpoint is what is packed while it is unfinished (a finished one's curves and scores suffice).
+# checkpoint is what is packed while it is unfinished (a finished one's curves and scores suffice). A variant
+# without --offline-data / --offline-ratio in TRAIN_FLAGS (fql-wsrl, fql-online) makes no dataset (needs_dataset).
 # OGBENCH_EPISODES=<n> scores a finished run's final checkpoints in OGBench's own CPU env on the machine's cores
 # (`mjx-o2o eval --sim ogbench`, into each run dir's eval_ogbench.csv, home in exp-full.tgz); it needs ogbench,
 # so carry the BACKEND=ogbench-cpu set above.
@@ -55,7 +56,7 @@ LOGS=$EXP/logs  # inside the run dirs' tar: $OUT returns 8 files at most, most o
 mkdir -p "$OUT" $LOGS
 nvidia-smi --query-gpu=name,driver_version --format=csv,noheader
 restore_run $CKPT || exit 4
-if [ ! -f $STEM.manifest.json ]; then
+if [ ! -f $STEM.manifest.json ] && needs_dataset; then
   if [ "$BACKEND" = mjx ]; then
     python3 -c "from mjx_o2o.cli import main; main()" data generate --env $DATASET --backend mjx \
       --physics $PHYSICS --episodes-per-batch 1100 ${DATA_FLAGS:-} > $LOGS/data.log 2>&1

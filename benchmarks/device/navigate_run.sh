@@ -18,7 +18,8 @@
 # VARIANT=<run name> trains an online phase instead (issue #6): `--online-from` the staged offline run (its pieces
 # restored as for a resume), ONLINE_STEPS (default 100000) env steps, TRAIN_FLAGS the variant's own flags (e.g.
 # "--offline-data -1 --num-envs 250 --eval-interval 50000"); an unfinished variant's checkpoint is what comes home
-# (a finished one is not packed: its curves and scores suffice).
+# (a finished one is not packed: its curves and scores suffice). Without --offline-data / --offline-ratio in
+# TRAIN_FLAGS it makes no dataset (needs_dataset).
 # OGBENCH_EPISODES=<n> scores a finished run's final checkpoints in OGBench's own CPU env on the machine's cores
 # (`mjx-o2o eval --sim ogbench`, into each run dir's eval_ogbench.csv, home in exp-nav.tgz).
 set -u
@@ -51,7 +52,7 @@ if [ -n "${STAT_EPISODES:-}" ] && [ -z "${RESUME:-}" ]; then
 fi
 # 1100 episodes as 2 calls of 550: the arena runs far below the GPU's width at the default 220 (5 calls of 1001
 # sequential steps), and the second call gives the rate after the compile
-if [ ! -f $STEM.manifest.json ]; then
+if [ ! -f $STEM.manifest.json ] && needs_dataset; then
   python3 -c "from mjx_o2o.cli import main; main()" data generate --env antsoccer-arena-navigate-v0 --backend mjx \
     ${DATA_FLAGS:---episodes-per-batch 550} > $EXP/data.log 2>&1
   echo "data rc=$? $(( $(date +%s) - T0 ))s"; tail -c 400 $EXP/data.log

@@ -103,6 +103,11 @@ score_ogbench() {  # score_ogbench <checkpoint dir of the program> <log>: with O
   grep "success" "$log" | cut -c1-200
 }
 
+needs_dataset() {  # whether this call's run trains on the dataset: not a VARIANT whose TRAIN_FLAGS give no
+  # --offline-data / --offline-ratio (plain fine-tuning, WSRL), which `mjx-o2o train` runs without one
+  [ -z "${VARIANT:-}" ] || [[ " ${TRAIN_FLAGS:-} " =~ \ --offline[-_](data|ratio) ]]
+}
+
 pack_unless_finished_variant() {  # same arguments as pack_run: a finished VARIANT is not packed, its replay buffer
   # can hold the whole dataset (hundreds of MB), and its curves and scores travel in the run dirs' tar
   if [ -n "${VARIANT:-}" ] && run_finished "$2" "$(basename "$1")"; then

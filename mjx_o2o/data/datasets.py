@@ -104,6 +104,16 @@ def find_dataset(dataset_name: str) -> Path | None:
     return None
 
 
+def stand_in_dataset(env, size: int) -> dict[str, np.ndarray]:
+    """Zeros in the dataset's shapes (read-only views of one zero), for a program that reads no dataset (an
+    evaluation, an online phase without offline data): the dataset's size alone shapes the rest of its state, so
+    the large, maybe absent file is neither loaded nor generated."""
+    from mjx_o2o.data.buffer import transition_shapes
+
+    return {k: np.broadcast_to(np.float32(0), (size, *shape))
+            for k, shape in transition_shapes(env.observation_size, env.action_size).items()}
+
+
 def load_for_env(env_name: str, env, dataset_path: str | Path | None = None, seed: int = 0,
                  generate_if_missing: bool = True, physics: str = "jax") -> tuple[dict[str, np.ndarray], Path]:
     """The relabelled training transitions for `env_name`: from `dataset_path`, the caches, or generated (with

@@ -19,7 +19,7 @@ import envs
 from mjx_o2o import __version__, distributed
 from mjx_o2o.agents import get_agent
 from mjx_o2o.checkpoint import Checkpointer, CheckpointError
-from mjx_o2o.data.datasets import load_for_env
+from mjx_o2o.data.datasets import load_for_env, stand_in_dataset
 from mjx_o2o.logging import CsvLog, write_json
 from mjx_o2o.plots import plot_success
 from mjx_o2o.train.config import RunConfig
@@ -61,15 +61,25 @@ class Run:
         self._plan_runs(sweep or {})
         self._choose_dirs()  # before the dataset: a wrong --resume name is refused before a long load or generation
         self.env = make_env(self.config, len(self.run_seeds))
-        dataset, self.dataset_path = load_for_env(self.env_name, self.env, self.config.dataset_path,
-                                                  physics=self.config.physics)
-        self.dataset_transitions = len(dataset["observations"])
+        if self.reads_offline_data:
+            dataset, self.dataset_path = load_for_env(self.env_name, self.env, self.config.dataset_path,
+                                                      physics=self.config.physics)
+            self.dataset_transitions = len(dataset["observations"])
+        else:  # an online phase alone, without offline data: no dataset to find, load or generate
+            dataset, self.dataset_path, self.dataset_transitions = stand_in_dataset(self.env, 1), None, 0
         self.trainer = Trainer(self.config, get_agent(config.agent), self.agent_config, self.env, dataset)
         if config.online_from and not config.resume:
             self._check_offline_source(Path(config.online_from))
         self.writes_files = distributed.is_main()  # one process writes the run's files; all save checkpoints
         for d in self.run_dirs if self.writes_files else ():  # after the dataset: a failed load leaves no empty dirs
             d.mkdir(parents=True, exist_ok=True)
+
+    @property
+    def reads_offline_data(self) -> bool:
+        """Whether the run trains on the dataset: in an offline phase of its own (not one taken over with
+        --online-from, or none at all), or as offline data in its online phase (--offline-data, --offline-ratio)."""
+        cfg = self.config
+        return (cfg.offline_steps > 0 and not cfg.online_from) or cfg.offline_data != 0 or cfg.offline_ratio > 0
 
     def _plan_runs(self, sweep: dict[str, list[float]]) -> None:
         """One run per (sweep point, seed): its seed, its hyper-parameters and its directory label."""
@@ -108,7 +118,8 @@ class Run:
 
     def _flags(self) -> dict:
         return {"run": dataclasses.asdict(self.config), "agent": dataclasses.asdict(self.agent_config),
-                "run_name": self.name, "runs": self.labels, "dataset_path": str(self.dataset_path),
+                "run_name": self.name, "runs": self.labels,
+                "dataset_path": self.dataset_path and str(self.dataset_path),  # None: the run read no dataset
                 "dataset_transitions": self.dataset_transitions, "version": __version__, "jax": jax.__version__,
                 "device": str(jax.devices()[0].device_kind), "host": platform.node()}
 
@@ -145,7 +156,8 @@ class Run:
                                   "dir (checkpoints/<group>/<env>/<name>) whose offline phase has finished.")
         source = checkpoint_meta(checkpoint_dir, cfg.offline_steps)["flags"]
         differ = self._differing_settings(source, lambda k: k in OFFLINE_PHASE_SETTINGS)
-        if source.get("dataset_transitions", self.dataset_transitions) != self.dataset_transitions:
+        if self.reads_offline_data and source.get("dataset_transitions", self.dataset_transitions) != \
+                self.dataset_transitions:
             differ.append("dataset")
         if differ:
             raise CheckpointError(f"--online-from {checkpoint_dir}: that run's offline phase had other values of "
