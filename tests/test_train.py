@@ -230,6 +230,16 @@ def test_an_online_phase_from_another_runs_offline_phase_equals_the_whole_run(tm
     assert json.loads((variant.run_dirs[0] / "flags.json").read_text())["run"]["online_from"] == str(
         shared.checkpoint_dir)
 
+    with pytest.raises(CheckpointError, match=r"other values of \['agent.alpha'\]"):
+        Run(_config(tmp_path, online_steps=1000, run_name="other", online_from=str(shared.checkpoint_dir),
+                    **offline), agent_overrides={"alpha": 1.0})
+    with pytest.raises(CheckpointError, match="no checkpoint at the end of its offline phase"):
+        Run(_config(tmp_path, online_steps=1000, run_name="other", online_from=str(tmp_path / "nowhere"),
+                    **offline))
+    assert not list((tmp_path / "exp").glob("*/*/other*"))  # refused before any directory was made
+    with pytest.raises(ValueError, match="give --online-steps > 0"):
+        _config(tmp_path, online_steps=0, online_from=str(shared.checkpoint_dir)).validate()
+
 
 def test_an_online_phase_without_offline_data_needs_no_dataset(tmp_path, monkeypatch):
     """--online-from without --offline-data (plain fine-tuning, WSRL) trains on online data alone, so it neither
@@ -250,16 +260,6 @@ def test_an_online_phase_without_offline_data_needs_no_dataset(tmp_path, monkeyp
     with pytest.raises(pytest.fail.Exception, match="loaded the dataset"):  # retaining offline data reads it
         Run(_config(tmp_path, online_steps=1000, offline_data=100, run_name="retain",
                     online_from=str(shared.checkpoint_dir), **offline))
-
-    with pytest.raises(CheckpointError, match=r"other values of \['agent.alpha'\]"):
-        Run(_config(tmp_path, online_steps=1000, run_name="other", online_from=str(shared.checkpoint_dir),
-                    **offline), agent_overrides={"alpha": 1.0})
-    with pytest.raises(CheckpointError, match="no checkpoint at the end of its offline phase"):
-        Run(_config(tmp_path, online_steps=1000, run_name="other", online_from=str(tmp_path / "nowhere"),
-                    **offline))
-    assert not list((tmp_path / "exp").glob("*/*/other*"))  # refused before any directory was made
-    with pytest.raises(ValueError, match="give --online-steps > 0"):
-        _config(tmp_path, online_steps=0, online_from=str(shared.checkpoint_dir)).validate()
 
 
 def test_existing_runs_are_never_overwritten(tmp_path, monkeypatch):
