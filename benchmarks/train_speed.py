@@ -1,10 +1,12 @@
 """Time the trainer on one device: offline FQL updates/s (cube-double shapes) as the run executes them (scanned)
 against the FQL reference's way (one jitted update per Python-loop step, host-sampled numpy batch), for 1 and 8
-vmapped runs; online env-steps/s + updates/s on the point-mass env for several num_envs; and with `--parts
+vmapped runs; online env-steps/s + updates/s on the point-mass env for several num_envs; with `--parts
 cube-double` the pieces of a full cube-double run's wall clock: its online phase (env step + FQL updates) at
-num_envs 1 and 256 and one evaluation round (25 episodes of 500 steps), with their compile times.
+num_envs 1 and 256 and one evaluation round (25 episodes of 500 steps), with their compile times; and with
+`--parts agents` every agent's scanned offline updates/s with its own cube-double config, next to XLA's count of
+one update's FLOPs, bytes, matmuls and fusions (what a method costs per update against FQL, for planning runs).
 
-    python benchmarks/train_speed.py [--quick] [--parts offline,online,cube-double] [--out benchmarks/results]
+    python benchmarks/train_speed.py [--quick] [--parts offline,online,cube-double,agents] [--out benchmarks/results]
 
 Writes `train-speed-<card>.json` with card, date, versions, command and every number.
 """
@@ -25,14 +27,14 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import configs  # noqa: E402
-from mjx_o2o.agents import get_agent  # noqa: E402
+from mjx_o2o.agents import AGENTS, get_agent  # noqa: E402
 from mjx_o2o.data import buffer as replay  # noqa: E402
 from mjx_o2o.data.datasets import relabel, to_transitions  # noqa: E402
 from mjx_o2o.train.config import RunConfig  # noqa: E402
 from mjx_o2o.train.run import make_env  # noqa: E402
 from mjx_o2o.train.trainer import Trainer, offline_updates  # noqa: E402
 
-PARTS = ("offline", "online", "cube-double")
+PARTS = ("offline", "online", "cube-double", "agents")
 CUBE_DOUBLE = dict(obs_size=37, action_size=5, hidden_dims=(512, 512, 512, 512), batch_size=256, alpha=300.0)
 
 
@@ -65,9 +67,11 @@ def fql_config(env_name: str):
         "hidden_dims": CUBE_DOUBLE["hidden_dims"], "batch_size": CUBE_DOUBLE["batch_size"]})
 
 
-def bench_offline_scanned(num_runs: int, updates: int, dataset_size: int, repeats: int) -> dict:
-    agent = get_agent("fql")
-    config = fql_config("cube-double")
+def bench_offline_scanned(num_runs: int, updates: int, dataset_size: int, repeats: int, agent_name: str = "fql",
+                          config=None) -> dict:
+    """Scanned offline updates/s of `agent_name` (default config: FQL's with the CUBE_DOUBLE sizes)."""
+    agent = get_agent(agent_name)
+    config = config or fql_config("cube-double")
     data = replay.from_arrays(synthetic_data(CUBE_DOUBLE["obs_size"], CUBE_DOUBLE["action_size"], dataset_size))
     keys = jax.random.split(jax.random.PRNGKey(0), num_runs)
     states = jax.vmap(lambda k: agent.init(k, CUBE_DOUBLE["obs_size"], CUBE_DOUBLE["action_size"], config))(keys)
@@ -79,6 +83,33 @@ def bench_offline_scanned(num_runs: int, updates: int, dataset_size: int, repeat
             "compile_s": round(compile_s, 2),
             "updates_per_s_per_run": round(updates / seconds, 1),
             "updates_per_s_total": round(num_runs * updates / seconds, 1)}
+
+
+def update_cost(agent_name: str, config, dataset_size: int) -> dict:
+    """XLA's account of one compiled update: FLOPs and bytes (its cost analysis), and the matmuls and fusions of
+    the optimised HLO. The FLOPs do not depend on the backend; the fusions do (on a GPU, each is a kernel, and
+    FQL's update time follows their count: speed.md)."""
+    agent = get_agent(agent_name)
+    data = replay.from_arrays(synthetic_data(CUBE_DOUBLE["obs_size"], CUBE_DOUBLE["action_size"], dataset_size))
+    key = jax.random.PRNGKey(0)
+    state = agent.init(key, CUBE_DOUBLE["obs_size"], CUBE_DOUBLE["action_size"], config)
+    compiled = jax.jit(agent.update).lower(state, replay.sample(data, key, config.batch_size), key).compile()
+    cost = compiled.cost_analysis()
+    cost = cost[0] if isinstance(cost, list) else cost
+    hlo = compiled.as_text()
+    return {"parameters": int(sum(leaf.size for leaf in jax.tree.leaves(state.params))),
+            "flops_per_update": float(cost.get("flops", float("nan"))),
+            "bytes_per_update": float(cost.get("bytes accessed", float("nan"))),
+            "hlo_dots": hlo.count(" dot("), "hlo_fusions": hlo.count(" fusion(")}
+
+
+def bench_agent(name: str, updates: int, dataset_size: int, repeats: int, quick: bool) -> dict:
+    """`name` with its own cube-double config (what `mjx-o2o train --agent <name> --env cube-double` runs), 1 run
+    scanned as the offline phase runs it, with `update_cost`."""
+    config = configs.agent_config(name, "cube-double", overrides={"hidden_dims": (32, 32)} if quick else None)
+    return {"agent": name, "hidden_dims": list(config.hidden_dims), "batch_size": config.batch_size,
+            **bench_offline_scanned(1, updates, dataset_size, repeats, name, config),
+            **update_cost(name, config, dataset_size)}
 
 
 def bench_offline_loop(num_runs: int, steps: int, dataset_size: int) -> dict:
@@ -203,7 +234,7 @@ def main() -> None:
               + ("" if args.physics == "jax" else f"-{args.physics}"))
     path = out / f"train-speed-{slug}{suffix}.json"
     results = {"offline_fql_cube_double": [], "online_fql_pointmass": [], "online_fql_cube_double": [],
-               "eval_cube_double": []}
+               "eval_cube_double": [], "offline_agents_cube_double": []}
     record = {"card": card, "backend": jax.default_backend(), "date": datetime.date.today().isoformat(),
               "command": " ".join(["python"] + sys.argv), "quick": quick,
               "versions": {"jax": jax.__version__, "python": platform.python_version()}, "results": results}
@@ -235,6 +266,13 @@ def main() -> None:
             save(bench_online("cube-double", num_envs, 1, iterations, repeats, args.physics), "online_fql_cube_double")
         save(bench_eval("cube-double", repeats, args.physics), "eval_cube_double")
         results["full_run_estimate"] = full_run_estimate(results)
+        path.write_text(json.dumps(record, indent=2))
+    if "agents" in parts:
+        for name in AGENTS:
+            save(bench_agent(name, updates, dataset_size, repeats, quick), "offline_agents_cube_double")
+        rates = {e["agent"]: e["updates_per_s_per_run"] for e in results["offline_agents_cube_double"]}
+        # the factor to scale a measured FQL phase by, for another agent's
+        results["agents_time_per_update_vs_fql"] = {name: round(rates["fql"] / rate, 2) for name, rate in rates.items()}
         path.write_text(json.dumps(record, indent=2))
     print(path)
 
