@@ -217,6 +217,8 @@ def main() -> None:
                         "of a full run's wall clock)")
     parser.add_argument("--physics", default="jax", help="MJX backend of the cube-double part: jax or warp")
     parser.add_argument("--num-envs", default="256,1", help="the cube-double part's online num_envs values")
+    parser.add_argument("--updates", type=int, help="updates per timed offline call (default 1000, --quick 20; "
+                        "fewer make a full-size CPU measurement affordable)")
     args = parser.parse_args()
     parts = args.parts.split(",")
     if not parts or set(parts) - set(PARTS):
@@ -226,6 +228,7 @@ def main() -> None:
         CUBE_DOUBLE["hidden_dims"] = (32, 32)
     dataset_size = 10_000 if quick else 1_000_000
     updates, loop_steps, repeats = (20, 20, 1) if quick else (1000, 500, 2)
+    updates = args.updates or updates
     card = jax.devices()[0].device_kind
     slug = "".join(c if c.isalnum() else "-" for c in card.lower()).strip("-")
     out = Path(args.out)
