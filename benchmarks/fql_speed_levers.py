@@ -40,7 +40,7 @@ import optax
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from benchmarks.train_speed import CUBE_DOUBLE, synthetic_data, timed  # noqa: E402
+from benchmarks.train_speed import CUBE_DOUBLE, synthetic_data, timed, update_cost  # noqa: E402
 import configs  # noqa: E402
 from mjx_o2o.agents import common, fql, get_agent, networks  # noqa: E402
 from mjx_o2o.data import buffer as replay  # noqa: E402
@@ -111,17 +111,15 @@ def measure(num_runs: int, batch_size: int, unroll: int, options: set[str], upda
     chunk = jax.jit(jax.vmap(lambda s, r, d: offline_updates(agent, s, r, d, batch_size, updates, unroll),
                              in_axes=(0, 0, None)))
     compile_s, best, compiled = timed(chunk, states, keys, data, repeats=repeats)
-    single = jax.jit(agent.update).lower(
+    single = update_cost(jax.jit(agent.update).lower(
         jax.tree.map(lambda x: x[0], states),
-        replay.sample(data, keys[0], batch_size), keys[0]).compile().cost_analysis()
-    single = single[0] if isinstance(single, list) else single
+        replay.sample(data, keys[0], batch_size), keys[0]).compile())
     entry = {"runs": num_runs, "batch_size": batch_size, "unroll": unroll, "flat_adam": "leaf" not in options,
              "flow_unrolled": "flow" in options, "updates_per_call": updates,
              "compile_s": round(compile_s, 2), "seconds_per_update_per_run": best / updates,
              "updates_per_s_per_run": round(updates / best, 1),
              "updates_per_s_total": round(num_runs * updates / best, 1),
-             "flops_per_update": float(single.get("flops", float("nan"))),
-             "bytes_per_update": float(single.get("bytes accessed", float("nan"))),
+             "flops_per_update": single["flops_per_update"], "bytes_per_update": single["bytes_per_update"],
              "params_sha256": parameters_fingerprint(compiled, (states, keys, data))}
     if "prof" in options:
         entry.update(kernel_profile(compiled, (states, keys, data), updates))

@@ -85,31 +85,29 @@ def bench_offline_scanned(num_runs: int, updates: int, dataset_size: int, repeat
             "updates_per_s_total": round(num_runs * updates / seconds, 1)}
 
 
-def update_cost(agent_name: str, config, dataset_size: int) -> dict:
+def update_cost(compiled) -> dict:
     """XLA's account of one compiled update: FLOPs and bytes (its cost analysis), and the matmuls and fusions of
     the optimised HLO. The FLOPs do not depend on the backend; the fusions do (on a GPU, each is a kernel, and
     FQL's update time follows their count: speed.md)."""
-    agent = get_agent(agent_name)
-    data = replay.from_arrays(synthetic_data(CUBE_DOUBLE["obs_size"], CUBE_DOUBLE["action_size"], dataset_size))
-    key = jax.random.PRNGKey(0)
-    state = agent.init(key, CUBE_DOUBLE["obs_size"], CUBE_DOUBLE["action_size"], config)
-    compiled = jax.jit(agent.update).lower(state, replay.sample(data, key, config.batch_size), key).compile()
     cost = compiled.cost_analysis()
     cost = cost[0] if isinstance(cost, list) else cost
     hlo = compiled.as_text()
-    return {"parameters": int(sum(leaf.size for leaf in jax.tree.leaves(state.params))),
-            "flops_per_update": float(cost.get("flops", float("nan"))),
+    return {"flops_per_update": float(cost.get("flops", float("nan"))),
             "bytes_per_update": float(cost.get("bytes accessed", float("nan"))),
             "hlo_dots": hlo.count(" dot("), "hlo_fusions": hlo.count(" fusion(")}
 
 
 def bench_agent(name: str, updates: int, dataset_size: int, repeats: int, quick: bool) -> dict:
     """`name` with its own cube-double config (what `mjx-o2o train --agent <name> --env cube-double` runs), 1 run
-    scanned as the offline phase runs it, with `update_cost`."""
+    scanned as the offline phase runs it, with `update_cost` of one update."""
     config = configs.agent_config(name, "cube-double", overrides={"hidden_dims": (32, 32)} if quick else None)
+    agent, key = get_agent(name), jax.random.PRNGKey(0)
+    state = agent.init(key, CUBE_DOUBLE["obs_size"], CUBE_DOUBLE["action_size"], config)
+    batch = synthetic_data(CUBE_DOUBLE["obs_size"], CUBE_DOUBLE["action_size"], config.batch_size)
     return {"agent": name, "hidden_dims": list(config.hidden_dims), "batch_size": config.batch_size,
+            "parameters": int(sum(leaf.size for leaf in jax.tree.leaves(state.params))),
             **bench_offline_scanned(1, updates, dataset_size, repeats, name, config),
-            **update_cost(name, config, dataset_size)}
+            **update_cost(jax.jit(agent.update).lower(state, batch, key).compile())}
 
 
 def bench_offline_loop(num_runs: int, steps: int, dataset_size: int) -> dict:
@@ -223,6 +221,8 @@ def main() -> None:
     parts = args.parts.split(",")
     if not parts or set(parts) - set(PARTS):
         parser.error(f"--parts {args.parts}: give some of {','.join(PARTS)}.")
+    if args.updates is not None and args.updates < 1:
+        parser.error(f"--updates {args.updates}: give a positive count of updates per timed call.")
     quick = args.quick
     if quick:
         CUBE_DOUBLE["hidden_dims"] = (32, 32)
