@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import datetime
 import json
+import os
 import platform
 import sys
 import time
@@ -238,8 +239,8 @@ def main() -> None:
     path = out / f"train-speed-{slug}{suffix}.json"
     results = {"offline_fql_cube_double": [], "online_fql_pointmass": [], "online_fql_cube_double": [],
                "eval_cube_double": [], "offline_agents_cube_double": []}
-    record = {"card": card, "backend": jax.default_backend(), "date": datetime.date.today().isoformat(),
-              "command": " ".join(["python"] + sys.argv), "quick": quick,
+    record = {"card": card, "backend": jax.default_backend(), "host_cpu_cores": os.cpu_count(),
+              "date": datetime.date.today().isoformat(), "command": " ".join(["python"] + sys.argv), "quick": quick,
               "versions": {"jax": jax.__version__, "python": platform.python_version()}, "results": results}
 
     def save(entry: dict, group: str) -> None:
