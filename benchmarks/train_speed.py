@@ -265,12 +265,13 @@ def main() -> None:
     if "cube-double" in parts:
         if "offline" not in parts:  # the offline phase's rate on this card, for the full-run estimate
             save(bench_offline_scanned(1, updates, dataset_size, repeats), "offline_fql_cube_double")
+        # the evaluation round first and the estimate after each num_envs: a call cut short keeps whole estimates
+        save(bench_eval("cube-double", repeats, args.physics), "eval_cube_double")
         for num_envs in (int(n) for n in args.num_envs.split(",")):
             iterations = 2 if quick else max(4, min(100, 1024 // num_envs))
             save(bench_online("cube-double", num_envs, 1, iterations, repeats, args.physics), "online_fql_cube_double")
-        save(bench_eval("cube-double", repeats, args.physics), "eval_cube_double")
-        results["full_run_estimate"] = full_run_estimate(results)
-        path.write_text(json.dumps(record, indent=2))
+            results["full_run_estimate"] = full_run_estimate(results)
+            path.write_text(json.dumps(record, indent=2))
     if "agents" in parts:
         for name in AGENTS:
             save(bench_agent(name, updates, dataset_size, repeats, quick), "offline_agents_cube_double")
