@@ -3,6 +3,8 @@
 import csv
 import json
 import shutil
+import sys
+from pathlib import Path
 
 import jax
 import numpy as np
@@ -362,3 +364,38 @@ def test_evaluation_stops_early_with_the_numbers_of_full_length_episodes(fql_run
     assert 0 < len(env_steps) < trainer.env.episode_length  # the loop stopped before the episode length
     for name in want:
         np.testing.assert_allclose(got[name], want[name], rtol=1e-6, err_msg=name)
+
+
+def test_train_speed_full_run_estimate_survives_a_call_cut_short(tmp_path, monkeypatch):
+    """benchmarks/train_speed.py --parts cube-double: the full-run estimate is 500K updates at the offline rate,
+    100K env steps at the online rate, 7 evaluation rounds and the three compiles, and it is on disk after each
+    num_envs, so a device call killed during the next one keeps it (the pieces are stubbed: only the bookkeeping
+    is under test)."""
+    import importlib.util
+
+    script = Path(__file__).parents[1] / "benchmarks" / "train_speed.py"
+    spec = importlib.util.spec_from_file_location("train_speed", script)
+    speed = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(speed)
+    monkeypatch.setattr(speed, "bench_offline_scanned", lambda *args, **kwargs: {
+        "mode": "scanned", "runs": 1, "compile_s": 30.0, "updates_per_s_per_run": 1000.0})
+    monkeypatch.setattr(speed, "bench_eval", lambda env, repeats, physics: {
+        "compile_s": 10.0, "seconds_per_eval": 15.0})
+
+    def online(env, num_envs, runs, iterations, repeats, physics):
+        if num_envs == 1:
+            raise KeyboardInterrupt  # the call's time limit, during the second num_envs
+        return {"num_envs": num_envs, "physics": physics, "compile_s": 60.0,
+                "env_steps_per_s_per_run": 2000.0}
+
+    monkeypatch.setattr(speed, "bench_online", online)
+    monkeypatch.setattr(sys, "argv", ["train_speed.py", "--parts", "cube-double", "--physics", "warp",
+                                      "--num-envs", "256,1", "--out", str(tmp_path)])
+    with pytest.raises(KeyboardInterrupt):
+        speed.main()
+    (written,) = tmp_path.glob("train-speed-*-cube-double-warp.json")
+    record = json.loads(written.read_text())
+    assert record["host_cpu_cores"] >= 1
+    assert record["results"]["full_run_estimate"] == [
+        {"num_envs": 256, "physics": "warp", "offline_s": 500.0, "online_s": 50.0, "eval_s": 105.0,
+         "compile_s": 100.0, "total_s": 755.0}]
