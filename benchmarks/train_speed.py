@@ -243,11 +243,14 @@ def main() -> None:
               "date": datetime.date.today().isoformat(), "command": " ".join(["python"] + sys.argv), "quick": quick,
               "versions": {"jax": jax.__version__, "python": platform.python_version()}, "results": results}
 
-    def save(entry: dict, group: str) -> None:
+    def write() -> None:
         """Write after every measurement, so a run cut short still leaves what it measured."""
+        path.write_text(json.dumps(record, indent=2))
+
+    def save(entry: dict, group: str) -> None:
         results[group].append(entry)
         print(json.dumps(entry), flush=True)
-        path.write_text(json.dumps(record, indent=2))
+        write()
 
     if "offline" in parts:
         for runs in (1, 8):
@@ -271,14 +274,14 @@ def main() -> None:
             iterations = 2 if quick else max(4, min(100, 1024 // num_envs))
             save(bench_online("cube-double", num_envs, 1, iterations, repeats, args.physics), "online_fql_cube_double")
             results["full_run_estimate"] = full_run_estimate(results)
-            path.write_text(json.dumps(record, indent=2))
+            write()
     if "agents" in parts:
         for name in AGENTS:
             save(bench_agent(name, updates, dataset_size, repeats, quick), "offline_agents_cube_double")
         rates = {e["agent"]: e["updates_per_s_per_run"] for e in results["offline_agents_cube_double"]}
         # the factor to scale a measured FQL phase by, for another agent's
         results["agents_time_per_update_vs_fql"] = {name: round(rates["fql"] / rate, 2) for name, rate in rates.items()}
-        path.write_text(json.dumps(record, indent=2))
+        write()
     print(path)
 
 
