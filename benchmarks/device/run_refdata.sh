@@ -5,7 +5,8 @@
 # Env: WORKERS (default 16), REFDATA (default /tmp/refdata), EXTRA (more `data generate` flags, e.g.
 # "--num-episodes 64 --steps-per-episode 200" for a dry run). Writes the full 1000 x 1001 (+ 100-episode -val)
 # datasets; prints wall times, the manifest timings and the arrays; copies manifests and a summary to $OUT when
-# $OUT is set (the .npz files are too big to return).
+# $OUT is set (the .npz files are too big to return). A full-size dataset's episodes are checked against
+# benchmarks/results/<dataset>-ogbench-cpu-hashes.json where one is kept (another machine's run, same seed).
 set -o pipefail
 WORKERS=${WORKERS:-16}
 REFDATA=${REFDATA:-/tmp/refdata}
@@ -42,4 +43,9 @@ if os.environ.get("OUT"):
     shutil.copy(os.path.join(out_dir, f"{ds}.manifest.json"), os.environ["OUT"])
     json.dump(summary, open(os.path.join(os.environ["OUT"], f"{ds}.summary.json"), "w"), indent=1)
 PY
+  # The same seed must give the same episodes on any machine's C MuJoCo: check against the dev machine's hashes.
+  hashes=benchmarks/results/$ds-ogbench-cpu-hashes.json
+  if [ -f "$hashes" ] && [ -z "$EXTRA" ]; then
+    echo "episodes against $hashes: $(python3 benchmarks/episode_hashes.py "$REFDATA/$ds.npz" --compare "$hashes")"
+  fi
 done
