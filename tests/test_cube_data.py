@@ -206,8 +206,33 @@ def test_interrupted_reference_generation_goes_on_where_it_stopped(tmp_path, mon
             np.testing.assert_array_equal(ours[key], reference[key])
     manifest = json.loads((tmp_path / "resumed" / "cube-single-play-v0.manifest.json").read_text())
     assert manifest["timing"]["resumed_episodes"] == 2
+    assert manifest["versions"]["ogbench"] and manifest["versions"]["mujoco"]  # what played it, for the record
     files = [sorted(p.name for p in (tmp_path / run).iterdir()) for run in ("resumed", "whole")]
     assert files[0] == files[1]  # the saved parts are gone once the files are written
+
+
+def test_interrupted_reference_generation_refuses_episodes_other_package_versions_played(tmp_path, monkeypatch):
+    from envs.manipspace import oracle as oracle_module
+    from mjx_o2o.data import generate as generate_module
+
+    def killed_after_one_chunk(num_cubes, episode_seeds, **kwargs):
+        if episode_seeds[0][1] > 0:
+            raise KeyboardInterrupt
+        return play(num_cubes, episode_seeds, **kwargs)
+
+    play = oracle_module.collect_reference
+    settings = dict(seed=3, num_episodes=3, steps_per_episode=20, backend="ogbench-cpu", workers=1)
+    monkeypatch.setattr(oracle_module, "collect_reference", killed_after_one_chunk)
+    with pytest.raises(KeyboardInterrupt):
+        generate_dataset("cube-single", tmp_path, **settings)
+    (parts_dir,) = tmp_path.glob(".cube-single-play-v0.parts-*")
+    saved = sorted(p.name for p in parts_dir.iterdir())
+    assert saved == ["episodes-000000.npz", "versions.json"]
+    upgraded = {**generate_module.package_versions("ogbench-cpu"), "mujoco": "99.0.0"}
+    monkeypatch.setattr(generate_module, "package_versions", lambda backend: upgraded)
+    with pytest.raises(ValueError, match="made with .*delete"):  # not a file mixing two versions' episodes
+        generate_dataset("cube-single", tmp_path, **settings)
+    assert sorted(p.name for p in parts_dir.iterdir()) == saved and not list(tmp_path.glob("*.npz"))
 
 
 def test_episode_hashes_tell_same_data_from_other(tmp_path, run_benchmark):

@@ -1,9 +1,9 @@
 """Generate OGBench-format datasets with an env family's scripted collector, in episode batches.
 
 Writes `<dataset>.npz`, `<dataset>-val.npz` (10 % as many episodes) and `<dataset>.manifest.json` (generator,
-backend, version, seed, sizes, config hash) so a cached file can be traced back to what made it. Both splits come
-from one stream of episodes, the validation episodes after the training ones, so no batch is padded for the
-small split.
+backend, version, seed, sizes, config hash, the versions of the packages that played it) so a cached file can be
+traced back to what made it. Both splits come from one stream of episodes, the validation episodes after the
+training ones, so no batch is padded for the small split.
 
 Backends:
 - `mjx`: the family's JAX collector, a batch of episodes per jitted call. Every call gets the same batch size,
@@ -11,7 +11,8 @@ Backends:
   per call), so a dataset compiles once.
 - `ogbench-cpu`: the `ogbench` package's own oracle in its own CPU env, in `workers` processes — the reference
   data (cube families only). Episodes are seeded one by one, so the data does not depend on `workers`, and
-  an interrupted run keeps the episodes it played (`.<dataset>.parts-<config hash>/`): the same command goes on.
+  an interrupted run keeps the episodes it played (`.<dataset>.parts-<config hash>/`): the same command goes on,
+  with the same package versions.
 - `auto` (default): `mjx` on an accelerator; on a CPU-only machine `ogbench-cpu` where the family has it and
   `ogbench` is installed (one CPU env step costs far less than one MJX step on CPU), else `mjx`.
 """
@@ -39,6 +40,21 @@ BACKENDS = ("auto", "mjx", "ogbench-cpu")
 # Families whose data OGBench's own oracle can make in its CPU env: family -> number of cubes.
 OGBENCH_CPU_FAMILIES = {"cube-single": 1, "cube-double": 2}
 REFERENCE_COLLECTOR = "envs.manipspace.oracle:collect_reference"  # recorded in the manifest
+
+
+def package_versions(backend: str) -> dict[str, str | None]:
+    """The versions of the packages whose code plays the episodes: other versions of C MuJoCo or of ogbench's
+    oracle (or of JAX and MJX) may make other data from the same seed."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    names = ("ogbench", "mujoco", "numpy") if backend == "ogbench-cpu" else ("jax", "mujoco", "mujoco-mjx")
+    versions = {}
+    for name in names:
+        try:
+            versions[name] = version(name)
+        except PackageNotFoundError:
+            versions[name] = None
+    return versions
 
 
 def resolve_backend(backend: str, family: str) -> str:
@@ -118,6 +134,21 @@ def collect_ogbench_cpu(num_cubes: int, num_episodes: int, steps_per_episode: in
                 for seeds, part in zip(chunks, pool.imap(collect_fn, chunks)):
                     keep(seeds, part)
     return {k: np.concatenate([episodes[i][k] for i in range(num_episodes)]) for k in episodes[0]}
+
+
+def keep_part_versions(parts_dir: Path, versions: dict[str, str | None]) -> None:
+    """Record the package versions beside an interrupted run's saved episodes, and refuse to go on from episodes
+    that other versions played: the files would mix two generators' data under one manifest."""
+    path = parts_dir / "versions.json"
+    if path.exists():
+        saved = json.loads(path.read_text())
+        if saved != versions:
+            raise ValueError(f"{parts_dir} holds episodes of an interrupted run made with {saved}, but this run "
+                             f"has {versions}; install those versions to go on from them, or delete {parts_dir} "
+                             "to play every episode again with these.")
+        return
+    parts_dir.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(versions))
 
 
 def _save_part(parts_dir: Path, indices: list[int], arrays: dict[str, np.ndarray]) -> None:
@@ -209,6 +240,7 @@ def generate_dataset(env_name: str, out_dir: str | Path, seed: int = 0, num_epis
         batch_size = even_batch_size(num_episodes + settings["val_episodes"], episodes_per_batch)
         settings.update(physics=physics, episodes_per_batch=batch_size)
     settings["config_hash"] = hashlib.sha256(json.dumps(settings, sort_keys=True).encode()).hexdigest()[:16]
+    versions = package_versions(backend)
     call_seconds: list[float] = []
     statistics_fn = collector_statistics(spec.env_name(1))
     if backend == "mjx":
@@ -224,6 +256,7 @@ def generate_dataset(env_name: str, out_dir: str | Path, seed: int = 0, num_epis
                                                                 split_seed, batch_size, desc, call_seconds)
     else:  # a run of hours: the episodes played so far wait in parts_dir until the files are written
         parts_dir = out_dir / f".{spec.dataset_name}.parts-{settings['config_hash']}"
+        keep_part_versions(parts_dir, versions)
         resumed_episodes = saved_episode_count(parts_dir)
         collect = lambda episodes, split_seed, desc: collect_ogbench_cpu(
             OGBENCH_CPU_FAMILIES[spec.family], episodes, steps_per_episode, split_seed, workers, desc,
@@ -247,7 +280,7 @@ def generate_dataset(env_name: str, out_dir: str | Path, seed: int = 0, num_epis
         np.savez_compressed(tmp, **arrays)
         tmp.replace(path)
         timing[f"{split}_write_s"] = round(time.perf_counter() - started, 2)
-    extra = {"workers": workers if backend == "ogbench-cpu" else None, "timing": timing,
+    extra = {"workers": workers if backend == "ogbench-cpu" else None, "versions": versions, "timing": timing,
              **({"statistics": statistics} if statistics else {})}
     manifest_path.write_text(json.dumps({**settings, **extra}, indent=2))
     if backend == "ogbench-cpu":
