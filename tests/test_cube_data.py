@@ -229,7 +229,7 @@ def test_interrupted_reference_generation_refuses_episodes_other_package_version
     saved = sorted(p.name for p in parts_dir.iterdir())
     assert saved == ["episodes-000000.npz", "versions.json"]
     upgraded = {**generate_module.package_versions("ogbench-cpu"), "mujoco": "99.0.0"}
-    monkeypatch.setattr(generate_module, "package_versions", lambda backend: upgraded)
+    monkeypatch.setattr(generate_module, "package_versions", lambda *args: upgraded)
     with pytest.raises(ValueError, match="made with .*delete"):  # not a file mixing two versions' episodes
         generate_dataset("cube-single", tmp_path, **settings)
     assert sorted(p.name for p in parts_dir.iterdir()) == saved and not list(tmp_path.glob("*.npz"))
@@ -268,6 +268,7 @@ def test_mjx_files_are_ogbench_format(mjx_files):
     _check_ogbench_format(*mjx_files, MJX_EPISODES, MJX_STEPS, 28, 21, 20)
     manifest = json.loads(mjx_files[0].with_name("cube-single-play-v0.manifest.json").read_text())
     assert manifest["backend"] == "mjx" and manifest["generator"].endswith("envs.manipspace.oracle:collect_dataset")
+    assert manifest["versions"]["jax"] == jax.__version__ and "warp-lang" not in manifest["versions"]  # JAX physics
     stats = manifest["statistics"]  # 60 steps: grasped and carried, no sub-task finished yet
     assert stats["episodes"] == MJX_EPISODES and stats["subtasks_completed_per_episode"] == 0
     assert stats["grasping_fraction"] > 0.1 and stats["cube_path_length_per_episode"] > 0.05

@@ -42,12 +42,13 @@ OGBENCH_CPU_FAMILIES = {"cube-single": 1, "cube-double": 2}
 REFERENCE_COLLECTOR = "envs.manipspace.oracle:collect_reference"  # recorded in the manifest
 
 
-def package_versions(backend: str) -> dict[str, str | None]:
+def package_versions(backend: str, physics: str = "jax") -> dict[str, str | None]:
     """The versions of the packages whose code plays the episodes: other versions of C MuJoCo or of ogbench's
-    oracle (or of JAX and MJX) may make other data from the same seed."""
+    oracle (or of JAX, MJX and Warp) may make other data from the same seed."""
     from importlib.metadata import PackageNotFoundError, version
 
     names = ("ogbench", "mujoco", "numpy") if backend == "ogbench-cpu" else ("jax", "mujoco", "mujoco-mjx")
+    names += ("warp-lang",) if physics == "warp" else ()
     versions = {}
     for name in names:
         try:
@@ -240,7 +241,7 @@ def generate_dataset(env_name: str, out_dir: str | Path, seed: int = 0, num_epis
         batch_size = even_batch_size(num_episodes + settings["val_episodes"], episodes_per_batch)
         settings.update(physics=physics, episodes_per_batch=batch_size)
     settings["config_hash"] = hashlib.sha256(json.dumps(settings, sort_keys=True).encode()).hexdigest()[:16]
-    versions = package_versions(backend)
+    versions = package_versions(backend, physics)
     call_seconds: list[float] = []
     statistics_fn = collector_statistics(spec.env_name(1))
     if backend == "mjx":
