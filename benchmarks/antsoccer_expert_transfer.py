@@ -2,9 +2,9 @@
 
 The navigate dataset is only as good as its experts, and they were trained on MJX's cheaper solver (Newton 4 /
 line search 8, walls as planes). This runs one expert deterministically from the same start states and goal
-sequences in both: in MJX (one vmapped scan, as `mjx-o2o experts train` evaluates) and in the ogbench
-package's own CPU env (its `step`, frame skip and actuators; only the task's goal/outcome logic is ours, as it
-is in the navigate collector). Paired by episode: the start, the goal and the key for each next goal are the
+sequences in both: in MJX (`mjx_o2o.rollout.rollout`, the rollout `mjx-o2o experts train` evaluates with) and
+in the ogbench package's own CPU env (its `step`, frame skip and actuators; only the task's goal/outcome logic is
+ours, as it is in the navigate collector). Paired by episode: the start, the goal and the key for each next goal are the
 same, so episodes differ only where the physics does.
 
     python benchmarks/antsoccer_expert_transfer.py --experts .gpu_carry/experts --task walker --episodes 16 \
@@ -25,17 +25,18 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from envs.locomotion.expert_tasks import TASKS
+from mjx_o2o.experts import act_deterministic, load_expert
+from mjx_o2o.rollout import rollout
 
-from envs.locomotion.expert_tasks import TASKS  # noqa: E402
-from envs.locomotion.fidelity import make_cpu_env  # noqa: E402
-from mjx_o2o.experts import act_deterministic, count_goals, load_expert  # noqa: E402
+from antsoccer_reference import make_cpu_env
 
 
 def mjx_episodes(task, agent, starts, length: int) -> dict[str, np.ndarray]:
     """Goals reached per episode (until the ant is unhealthy) in MJX, from the given reset states."""
-    _, finished, goals = jax.jit(lambda s: count_goals(jax.vmap(task.step), agent, s, length))(starts)
-    return {"goals": np.asarray(goals), "fell": np.asarray(finished)}
+    act = lambda obs, t: act_deterministic(agent, obs)
+    _, episodes = jax.jit(lambda s: rollout(jax.vmap(task.step), act, s, length))(starts)
+    return {"goals": np.asarray(episodes.goals), "fell": np.asarray(episodes.ended)}
 
 
 def cpu_episodes(task, agent, starts, length: int) -> dict[str, np.ndarray]:
@@ -75,7 +76,7 @@ def summary(result: dict[str, np.ndarray]) -> dict:
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--experts", type=Path, required=True,
-                        help="directory holding <task>/expert.json with policy/ or actor.npz")
+                        help="directory holding <task>/expert.json and actor.npz")
     parser.add_argument("--task", choices=sorted(TASKS), default="walker")
     parser.add_argument("--episodes", type=int, default=16)
     parser.add_argument("--seed", type=int, default=0)

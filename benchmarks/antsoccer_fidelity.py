@@ -21,10 +21,9 @@ import jax
 import mujoco
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from envs.locomotion.antsoccer import AntSoccerEnv
 
-from envs.locomotion import fidelity  # noqa: E402
-from envs.locomotion.antsoccer import AntSoccerEnv  # noqa: E402
+import antsoccer_reference
 
 
 def c_mujoco_rollout(model: mujoco.MjModel, qpos, qvel, actions) -> np.ndarray:
@@ -48,7 +47,7 @@ def main():
     parser.add_argument("--variants", default="planes/4/8,planes/100/50,boxes/4/8,planes/2/4")
     parser.add_argument("--out-dir", type=Path, default=Path(__file__).parent / "results")
     args = parser.parse_args()
-    cpu_env = fidelity.make_cpu_env(1)
+    cpu_env = antsoccer_reference.make_cpu_env(1)
     results = {"date": datetime.datetime.now().isoformat(timespec="seconds"), "command": " ".join(sys.argv),
                "machine": platform.processor() or platform.machine(), "jax_backend": jax.default_backend(),
                "versions": {"jax": jax.__version__, "mujoco": mujoco.__version__}, "task": 1}
@@ -59,14 +58,14 @@ def main():
         out.write_text(json.dumps(results, indent=1))
 
     default_env = AntSoccerEnv(1)
-    results["observation_max_abs_gap"] = fidelity.observation_gap(default_env, cpu_env, 16, seed=0)
-    stats = fidelity.reset_statistics(default_env, cpu_env, args.num_resets, seed=0)
+    results["observation_max_abs_gap"] = antsoccer_reference.observation_gap(default_env, cpu_env, 16, seed=0)
+    stats = antsoccer_reference.reset_statistics(default_env, cpu_env, args.num_resets, seed=0)
     results["reset_statistics"] = {k: v for k, v in stats.items() if not k.endswith(("_min", "_max"))}
     save()
 
-    qpos0, qvel0 = fidelity.cpu_resets(cpu_env, args.num_states, seed=1)
+    qpos0, qvel0 = antsoccer_reference.cpu_resets(cpu_env, args.num_states, seed=1)
     actions = np.random.default_rng(1).uniform(-1, 1, (args.num_states, args.num_steps, 8))
-    cpu = [fidelity.cpu_rollout(cpu_env, q, v, a) for q, v, a in zip(qpos0, qvel0, actions)]
+    cpu = [antsoccer_reference.cpu_rollout(cpu_env, q, v, a) for q, v, a in zip(qpos0, qvel0, actions)]
     cpu_obs = np.stack([c["obs"] for c in cpu])
     np.savez(args.out_dir / "antsoccer-fidelity-reference.npz", qpos=qpos0, qvel=qvel0, actions=actions,
              obs=cpu_obs)
@@ -78,9 +77,9 @@ def main():
                 for s in steps}
 
     # Task 1 starts the ant within ~0.2 m of the east wall's reach, so many of these rollouts touch a wall.
-    wall_qpos, wall_qvel = fidelity.cpu_resets(cpu_env, args.num_wall_states, seed=2)
+    wall_qpos, wall_qvel = antsoccer_reference.cpu_resets(cpu_env, args.num_wall_states, seed=2)
     wall_actions = np.random.default_rng(2).uniform(-1, 1, (args.num_wall_states, args.num_steps, 8))
-    wall_cpu = np.stack([fidelity.cpu_rollout(cpu_env, q, v, a)["obs"]
+    wall_cpu = np.stack([antsoccer_reference.cpu_rollout(cpu_env, q, v, a)["obs"]
                          for q, v, a in zip(wall_qpos, wall_qvel, wall_actions)])
     results["c_mujoco_walls_vs_ogbench"] = {}
     for walls in ("boxes", "planes"):
@@ -101,7 +100,7 @@ def main():
     for variant in args.variants.split(","):
         walls, iterations, ls_iterations = variant.split("/")
         env = AntSoccerEnv(1, iterations=int(iterations), ls_iterations=int(ls_iterations), walls=walls)
-        rollout = fidelity.make_mjx_rollout(env)
+        rollout = antsoccer_reference.make_mjx_rollout(env)
         ours = [rollout(q, v, a) for q, v, a in zip(qpos0, qvel0, actions)]
         agree = all(np.array_equal(o["reward"], c["reward"]) and np.array_equal(o["terminated"], c["terminated"])
                     for o, c in zip(ours, cpu))

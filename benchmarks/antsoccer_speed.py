@@ -14,17 +14,15 @@ from __future__ import annotations
 
 import argparse
 import functools
-import sys
 from pathlib import Path
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from envs.locomotion.antsoccer import AntSoccerEnv
 
-from benchmarks.env_speed import record, replay_observations, results_file, throughput  # noqa: E402
-from envs.locomotion.antsoccer import AntSoccerEnv  # noqa: E402
+from env_speed import record, replay_observations, results_file, throughput
 
 RESET_STATES = 256
 

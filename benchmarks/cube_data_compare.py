@@ -35,10 +35,8 @@ from pathlib import Path
 
 import jax
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-import envs  # noqa: E402
-from envs.manipspace import oracle  # noqa: E402
+import envs
+from envs.manipspace import oracle
 
 RESULTS = Path(__file__).resolve().parent / "results"
 def run_mjx(scene: str, episodes: int, steps: int, seed: int) -> tuple[dict, float]:
@@ -66,7 +64,7 @@ TABLE_ROWS = (("action mean (x, y, z, yaw, grip)", "action_mean"), ("action std"
 
 
 def markdown_table(entry: dict) -> str:
-    """One scene's statistics, a column per source, as the tables in benchmarks/cube_data.md."""
+    """One scene's statistics, a column per source, as the tables in docs/datasets.md."""
     def cell(value) -> str:
         if isinstance(value, list):
             return ", ".join(f"{v:.3f}" for v in value)

@@ -19,10 +19,8 @@ from pathlib import Path
 import jax
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-import envs  # noqa: E402
-from envs.manipspace import oracle  # noqa: E402
+import envs
+from envs.manipspace import oracle
 
 RESULTS = Path(__file__).resolve().parent / "results"
 FINGER_JOINTS = slice(6, 14)

@@ -27,8 +27,6 @@ os.environ.setdefault("XLA_FLAGS", "--xla_gpu_triton_gemm_any=true")
 import jax  # noqa: E402
 import mujoco  # noqa: E402
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
 import envs  # noqa: E402
 from envs.manipspace import oracle  # noqa: E402
 

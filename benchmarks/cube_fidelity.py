@@ -25,11 +25,10 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from envs.manipspace.cube_env import CubeEnv
+from envs.registry import physics_options
 
-from envs.manipspace import fidelity  # noqa: E402
-from envs.manipspace.cube_env import CubeEnv  # noqa: E402
-from envs.registry import physics_options  # noqa: E402
+import cube_reference
 
 HORIZON = 50
 
@@ -48,8 +47,8 @@ def oracle_segments(cpu_env, num: int, seed: int) -> dict[str, np.ndarray]:
         start = int(rng.integers(0, 30))
         actions, observations = [], []
         block = int(rng.integers(env._num_cubes))
-        info = fidelity.oracle_info(env, info, block, np.append(rng.uniform(*env._target_sampling_bounds), 0.02),
-                                    rng.uniform(0, 2 * np.pi))
+        goal = np.append(rng.uniform(*env._target_sampling_bounds), 0.02)
+        info = cube_reference.oracle_info(env, info, block, goal, rng.uniform(0, 2 * np.pi))
         oracle = CubePlanOracle(env=cpu_env, segment_dt=0.4, noise=0.1, noise_smoothing=0.5)
         oracle.reset(ob, info)
         for t in range(start + HORIZON):
@@ -83,16 +82,16 @@ def oracle_outcomes(step_fn, reset_fn, num_cubes: int, episodes: int, seed: int,
         block = int(rng.integers(num_cubes))
         goal = np.append(rng.uniform([0.3, -0.3], [0.55, 0.3]), 0.02)
         time_s = 0.0
-        info = fidelity.oracle_info(None, fidelity.info_from_observation(obs, num_cubes, time_s), block, goal,
-                                    rng.uniform(0, 2 * np.pi))
+        info = cube_reference.oracle_info(None, cube_reference.info_from_observation(obs, num_cubes, time_s),
+                                          block, goal, rng.uniform(0, 2 * np.pi))
         np.random.seed(seed * 1000 + episode)  # the oracle's own noise, identical for both envs
         oracle = CubePlanOracle(env=cpu_env, segment_dt=0.4, noise=0.1, noise_smoothing=0.5)
         oracle.reset(obs, info)
         while not oracle.done:
             obs = step_fn(oracle.select_action(obs, info))
             time_s += 0.05
-            info.update(fidelity.info_from_observation(obs, num_cubes, time_s))
-        cube = fidelity.info_from_observation(obs, num_cubes, time_s)[f"privileged/block_{block}_pos"]
+            info.update(cube_reference.info_from_observation(obs, num_cubes, time_s))
+        cube = cube_reference.info_from_observation(obs, num_cubes, time_s)[f"privileged/block_{block}_pos"]
         successes.append(bool(np.linalg.norm(cube - goal) <= 0.04))
     return successes
 
@@ -106,14 +105,14 @@ def measure(num_cubes: int, args) -> dict:
 
     scene = {1: "cube-single", 2: "cube-double"}[num_cubes]
     env = CubeEnv(num_cubes, 1, **physics_options(scene, args.impl, max(args.states, args.drift, 1)))
-    cpu = fidelity.ogbench_env(num_cubes, 1)
-    jitted = fidelity.JittedEnv(env)
+    cpu = cube_reference.ogbench_env(num_cubes, 1)
+    jitted = cube_reference.JittedEnv(env)
     result = {}
 
     if "observation" in args.parts:
-        qpos, qvel, ctrl = fidelity.play_states(cpu, args.states, seed=1)
+        qpos, qvel, ctrl = cube_reference.play_states(cpu, args.states, seed=1)
         started = time.time()
-        errors = fidelity.observation_errors(jitted, cpu, qpos, qvel, ctrl)
+        errors = cube_reference.observation_errors(jitted, cpu, qpos, qvel, ctrl)
         per_dim = errors["obs_error"]
         result["observation"] = {
             "num_states": len(qpos), "max_abs_error": float(per_dim.max()),
@@ -145,7 +144,7 @@ def measure(num_cubes: int, args) -> dict:
         def mjx_reset(episode):
             nonlocal mjx_state
             if args.paired:
-                cpu_obs, *cpu_state = fidelity.cpu_reset_state(cpu, episode)
+                cpu_obs, *cpu_state = cube_reference.cpu_reset_state(cpu, episode)
                 mjx_state = jitted.reset_to(jax.random.PRNGKey(episode), *cpu_state)
                 start_errors.append(np.abs(np.asarray(mjx_state.obs, np.float64) - cpu_obs))
             else:
@@ -211,7 +210,7 @@ def main():
     if args.write_reference:
         arrays = {}
         for num_cubes in scenes:
-            for key, value in oracle_segments(fidelity.ogbench_env(num_cubes, 1), args.drift, seed=2).items():
+            for key, value in oracle_segments(cube_reference.ogbench_env(num_cubes, 1), args.drift, seed=2).items():
                 arrays[f"cube{num_cubes}_{key}"] = value
         args.write_reference.parent.mkdir(parents=True, exist_ok=True)
         np.savez_compressed(args.write_reference, **arrays)

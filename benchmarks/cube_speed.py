@@ -17,18 +17,16 @@ the most contacts in the pool, and the Warp solver's iteration count. Peak memor
 from __future__ import annotations
 
 import argparse
-import sys
 import time
 from pathlib import Path
 
 import jax
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from envs.manipspace.cube_env import CubeEnv
 
-from benchmarks.cube_fidelity import HORIZON, drift_summary  # noqa: E402
-from benchmarks.env_speed import record, replay_observations, results_file, throughput  # noqa: E402
-from envs.manipspace.cube_env import CubeEnv  # noqa: E402
+from cube_fidelity import HORIZON, drift_summary
+from env_speed import record, replay_observations, results_file, throughput
 
 
 def warp_stats(state) -> dict:

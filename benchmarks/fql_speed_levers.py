@@ -1,4 +1,4 @@
-"""Where an offline FQL update's time goes on one device, and which levers move it (issue #7's floor analysis).
+"""Where an offline FQL update's time goes on one device, and which levers move it.
 
 One process measures, under whatever `XLA_FLAGS` it was started with (so a driver can compare flag sets, e.g.
 CUDA-graph command buffers around the whole `lax.scan`):
@@ -38,13 +38,12 @@ import jax
 import numpy as np
 import optax
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+import configs
+from mjx_o2o.agents import common, fql, get_agent, networks
+from mjx_o2o.data import buffer as replay
+from mjx_o2o.train.trainer import offline_updates
 
-from benchmarks.train_speed import CUBE_DOUBLE, synthetic_data, timed, update_cost  # noqa: E402
-import configs  # noqa: E402
-from mjx_o2o.agents import common, fql, get_agent, networks  # noqa: E402
-from mjx_o2o.data import buffer as replay  # noqa: E402
-from mjx_o2o.train.trainer import offline_updates  # noqa: E402
+from train_speed import CUBE_DOUBLE, synthetic_data, timed, update_cost
 
 RAVELED_ADAM = common.make_optimizer  # the agents' optimiser; the `leaf` cases swap in per-array Adam
 CASE_OPTIONS = {"leaf", "flow", "prof"}
@@ -55,8 +54,8 @@ CARD_PEAKS = {"NVIDIA H100 80GB HBM3": {"tf32_flops": 494e12, "fp32_flops": 67e1
 
 
 def kernel_profile(compiled, args, updates: int) -> dict:
-    """Where one call's device time goes, from a `jax.profiler` trace of it: kernels per update, the busy time
-    of the device streams per update against the wall time, and the kernels that take the most time."""
+    """Where one call's time on the device goes, from a `jax.profiler` trace of it: kernels per update, the busy
+    time of the device streams per update against the wall time, and the kernels that take the most time."""
     with tempfile.TemporaryDirectory() as trace_dir:
         jax.profiler.start_trace(trace_dir)
         started = time.perf_counter()

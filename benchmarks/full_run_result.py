@@ -14,14 +14,11 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from mjx_o2o.logging import read_rows  # noqa: E402
+from mjx_o2o.logging import read_rows
 
 TRAIN_METRICS = ("steps_per_s", "actor/bc_flow_loss", "actor/distill_loss", "actor/q_loss", "critic/loss",
                  "critic/q_mean")

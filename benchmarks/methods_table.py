@@ -1,4 +1,4 @@
-"""Collect finished runs into issue #6's result table and per-task comparison plots.
+"""Collect finished runs into the method table and per-task comparison plots.
 
 Reads every run directory under `--exp-dir/--group` (the layout `mjx-o2o train` writes:
 `<env>/<run name>_<label>/{flags.json, eval.csv, eval_ogbench.csv}`), groups the seeds of one (env, agent,
@@ -8,7 +8,7 @@ and, where `mjx-o2o eval --sim ogbench` has been run on the final checkpoints, t
 Writes a markdown table (`--out`) and one plot per env with each group's mean curve and the offline/online
 boundary.
 
-    python benchmarks/methods_table.py --exp-dir exp --group methods --out benchmarks/methods.md
+    python benchmarks/methods_table.py --exp-dir exp --group gpu --out docs/results-gpu.md
 """
 
 from __future__ import annotations
@@ -21,10 +21,8 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from mjx_o2o.logging import read_rows  # noqa: E402
-from mjx_o2o.plots import plot_mean_curves  # noqa: E402
+from mjx_o2o.logging import read_rows
+from mjx_o2o.plots import plot_mean_curves
 
 
 def collect(group_dir: Path) -> dict[tuple[str, str, str], list[dict]]:

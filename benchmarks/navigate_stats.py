@@ -1,11 +1,11 @@
-"""Statistics and throughput of the antsoccer navigate collector with the experts in $MJX_O2O_EXPERTS (issue #5).
+"""Statistics and throughput of the antsoccer navigate collector with the experts in $MJX_O2O_EXPERTS.
 
     python benchmarks/navigate_stats.py --episodes 256 --steps 1001 --out results/navigate-stats.json
 
 Runs `navigate.rollout_episodes` twice (compile + run, then run alone) and writes the dataset statistics of the
 second rollout (ball displacement per episode, goals per episode, fraction of steps touching the ball, time in
 each acting mode) with the collector's transitions/s, the card and the date; after the first rollout it writes
-that one's statistics (no rate yet). It refuses to overwrite an --out that existed before it started.
+that one's statistics (no rate yet). It will not overwrite an --out that existed before it started.
 """
 
 from __future__ import annotations

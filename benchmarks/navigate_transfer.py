@@ -3,12 +3,12 @@
 The navigate dataset is collected in our MJX arena (Newton 4 / line search 8, walls as planes). This runs the
 same collector (`envs.locomotion.navigate`: its rules, our experts, the action noise) for the same episode keys
 in both sims: in MJX (`navigate.rollout_episodes`, one vmapped scan) and in the ogbench package's CPU env (its
-`step`, frame skip and actuators; C MuJoCo, Newton 100 / 50) through `fidelity.navigate_cpu_rollouts`. The
-episodes are paired (same start state, noise and goal keys) until the physics parts them. Both get
-`navigate_statistics` (ball displacement, goals, touching the ball, time in each mode), and the per-episode
-goals and ball displacement with their paired correlation.
+`step`, frame skip and actuators; C MuJoCo, Newton 100 / 50) through
+`antsoccer_reference.navigate_cpu_rollouts`. The episodes are paired (same start state, noise and goal keys)
+until the physics parts them. Both get `navigate_statistics` (ball displacement, goals, touching the ball, time
+in each mode), and the per-episode goals and ball displacement with their paired correlation.
 
-    MJX_O2O_EXPERTS=benchmarks/results/antsoccer-experts python benchmarks/navigate_transfer.py --episodes 16 \
+    python benchmarks/navigate_transfer.py --episodes 16 \
         --out benchmarks/results/antsoccer-navigate-transfer-cpu.json
 """
 
@@ -25,13 +25,12 @@ from pathlib import Path
 import jax
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+import envs
+from envs.locomotion import navigate
+from envs.locomotion.antsoccer import BALL_XY
+from mjx_o2o.experts import experts_dir, load_experts
 
-import envs  # noqa: E402
-from envs.locomotion import navigate  # noqa: E402
-from envs.locomotion.antsoccer import BALL_XY  # noqa: E402
-from envs.locomotion.fidelity import make_cpu_env, navigate_cpu_rollouts  # noqa: E402
-from mjx_o2o.experts import experts_dir, load_experts  # noqa: E402
+from antsoccer_reference import make_cpu_env, navigate_cpu_rollouts
 
 
 def per_episode(steps: dict[str, np.ndarray]) -> dict[str, np.ndarray]:

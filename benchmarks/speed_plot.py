@@ -1,4 +1,4 @@
-"""Plot how our speed scales on one card, from the result files the GPU benchmarks wrote (issue #7's plot):
+"""Plot how our speed scales on one card, from the result files the GPU benchmarks wrote:
 offline FQL updates/s against batch size (`fql_speed_levers.py` lines), and cube-double env-steps/s against the
 number of parallel envs for each MJX backend (`cube_speed.py` files).
 

@@ -25,15 +25,13 @@ from pathlib import Path
 import jax
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-import configs  # noqa: E402
-from mjx_o2o.agents import AGENTS, get_agent  # noqa: E402
-from mjx_o2o.data import buffer as replay  # noqa: E402
-from mjx_o2o.data.datasets import relabel, to_transitions  # noqa: E402
-from mjx_o2o.train.config import RunConfig  # noqa: E402
-from mjx_o2o.train.run import make_env  # noqa: E402
-from mjx_o2o.train.trainer import Trainer, offline_updates  # noqa: E402
+import configs
+from mjx_o2o.agents import AGENTS, get_agent
+from mjx_o2o.data import buffer as replay
+from mjx_o2o.data.datasets import relabel, to_transitions
+from mjx_o2o.train.config import RunConfig
+from mjx_o2o.train.run import make_env
+from mjx_o2o.train.trainer import Trainer, offline_updates
 
 PARTS = ("offline", "online", "cube-double", "agents")
 CUBE_DOUBLE = dict(obs_size=37, action_size=5, hidden_dims=(512, 512, 512, 512), batch_size=256, alpha=300.0)
@@ -89,7 +87,7 @@ def bench_offline_scanned(num_runs: int, updates: int, dataset_size: int, repeat
 def update_cost(compiled) -> dict:
     """XLA's account of one compiled update: FLOPs and bytes (its cost analysis), and the matmuls and fusions of
     the optimised HLO. The FLOPs do not depend on the backend; the fusions do (on a GPU, each is a kernel, and
-    FQL's update time follows their count: speed.md)."""
+    FQL's update time follows their count: docs/performance.md)."""
     cost = compiled.cost_analysis()
     cost = cost[0] if isinstance(cost, list) else cost
     hlo = compiled.as_text()
@@ -147,10 +145,10 @@ def online_trainer(env_name: str, num_envs: int, iterations: int, physics: str =
     """A Trainer whose online chunk is `iterations` vectorised env steps (with `utd` updates per transition) on
     MJX's `physics` backend; pointmass learns from its own collected data, other envs from random transitions of
     their shapes."""
-    run_config = configs.run_config(env_name=env_name, agent="fql", num_envs=num_envs,
-                                    log_interval=num_envs * iterations, offline_steps=0,
-                                    online_steps=num_envs * iterations, eval_interval=num_envs * iterations,
-                                    save_interval=num_envs * iterations, buffer_capacity=1_000_000, physics=physics)
+    run_config = RunConfig.from_flags(env_name=env_name, agent="fql", num_envs=num_envs,
+                                      log_interval=num_envs * iterations, offline_steps=0,
+                                      online_steps=num_envs * iterations, eval_interval=num_envs * iterations,
+                                      save_interval=num_envs * iterations, buffer_capacity=1_000_000, physics=physics)
     env = make_env(run_config, num_runs=1)
     if env_name == "pointmass":
         from envs.pointmass import collect_dataset

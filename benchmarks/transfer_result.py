@@ -14,16 +14,13 @@ import json
 import os
 import platform
 import re
-import sys
 from importlib import metadata
 from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-
-from mjx_o2o.evaluate import RESULTS_FILE  # noqa: E402
-from mjx_o2o.logging import read_rows  # noqa: E402
+from mjx_o2o.evaluate import RESULTS_FILE
+from mjx_o2o.logging import read_rows
 
 
 def _versions() -> dict:

@@ -20,7 +20,9 @@ class EnvSpec:
     family: str
     dataset_type: str  # the OGBench dataset word ("play", "navigate", ...)
     factory: str  # "module:callable", called as callable(task_id, **kwargs)
-    collector: str  # "module:callable", called as callable(env, rng, num_episodes, steps_per_episode) -> arrays
+    # "module:callable", called as callable(env, rng, num_episodes, steps_per_episode) -> arrays; None: the env
+    # has no offline dataset and trains online only
+    collector: str | None = None
     num_tasks: int = 5
     dataset_episodes: int = 1000  # OGBench's dataset size: 1000 episodes of 1001 steps
     dataset_steps: int = 1001
@@ -51,6 +53,9 @@ SPECS = {
         EnvSpec("antsoccer-arena", "navigate", "envs.locomotion.antsoccer:make_antsoccer_arena",
                 "envs.locomotion.navigate:collect_dataset", collector_needs_experts=True,
                 collector_statistics="envs.locomotion.navigate:dataset_statistics"),
+        # the antsoccer experts' tasks (`mjx-o2o experts train`), one goal distribution each
+        EnvSpec("antsoccer-walker", "expert", "envs.locomotion.expert_tasks:make_walker", num_tasks=1),
+        EnvSpec("antsoccer-dribbler", "expert", "envs.locomotion.expert_tasks:make_dribbler", num_tasks=1),
     )
 }
 
@@ -97,7 +102,7 @@ WARP_FAMILIES = ("cube-single", "cube-double")
 
 def physics_options(name: str, physics: str, max_batch: int) -> dict:
     """Factory kwargs that select MJX's backend for env `name`: none for 'jax'; for 'warp' (MuJoCo Warp, ~25x
-    the env-steps/s on a GPU, benchmarks/cube.md), the world count that sizes Warp's shared contact pool, which
+    the env-steps/s on a GPU, docs/performance.md), the world count that sizes Warp's shared contact pool, which
     must cover the largest batch the env is vmapped over (`max_batch`)."""
     if physics not in PHYSICS:
         raise ValueError(f"Unknown physics {physics!r}; choose one of {', '.join(PHYSICS)}.")
@@ -122,6 +127,8 @@ def make(name: str, **kwargs) -> Env:
 def collector(name: str):
     """The scripted data collector of the env family `name` belongs to (writes OGBench-format arrays)."""
     spec, _ = parse(name)
+    if spec.collector is None:
+        raise ValueError(f"{name} has no offline dataset to collect; train on it online only (--offline-steps 0).")
     return _load(spec.collector)
 
 

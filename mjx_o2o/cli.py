@@ -4,32 +4,103 @@ The course's flag names are accepted as aliases."""
 from __future__ import annotations
 
 import ast
+import dataclasses
+import inspect
 import sys
+import types
+import typing
 from typing import Optional
 
 import typer
 
 from mjx_o2o import compile_cache
+from mjx_o2o.agents import AGENTS, get_agent
+from mjx_o2o.train.config import RunConfig
 
-app = typer.Typer(add_completion=False, no_args_is_help=False, pretty_exceptions_enable=False,
+# Plain help (rich_markup_mode=None): rich's table cuts long option names such as --offline_training_steps.
+app = typer.Typer(add_completion=False, no_args_is_help=False, pretty_exceptions_enable=False, rich_markup_mode=None,
                   help="Offline-to-online RL on OGBench-style MJX tasks, end to end on one accelerator.")
-data_app = typer.Typer(add_completion=False, help="Generate OGBench-format datasets.")
+data_app = typer.Typer(add_completion=False, rich_markup_mode=None, help="Generate OGBench-format datasets.")
 app.add_typer(data_app, name="data")
-experts_app = typer.Typer(add_completion=False, help="Train the antsoccer experts behind the navigate dataset.")
+experts_app = typer.Typer(add_completion=False, rich_markup_mode=None,
+                          help="Train the antsoccer experts behind the navigate dataset.")
 app.add_typer(experts_app, name="experts")
 
-# Agent hyper-parameter flags of the course, and the agents they belong to.
-AGENT_FLAGS = {"alpha": ("sacbc", "fql", "qsm"), "expectile": ("ifql",), "inv_temp": ("qsm",),
-               "noise_scale": ("dsrl",)}
+# The sweepable hyper-parameters of all agents (their Config.sweepable), each with the agents that have it.
+SWEEPABLE = {name: tuple(agent for agent in AGENTS if name in get_agent(agent).Config.sweepable)
+             for name in dict.fromkeys(name for agent in AGENTS for name in get_agent(agent).Config.sweepable)}
 
 
-def _parse_seeds(seed: Optional[int], seeds: Optional[str]) -> Optional[tuple[int, ...]]:
-    if seeds is not None:
+def _help(field: dataclasses.Field) -> str:
+    """The field's help line with RunConfig's default: the option itself defaults to None (not given), so that a
+    preset can fill it in."""
+    flags, default = field.metadata["flags"], field.default
+    if default is None or default is False and "/" not in flags[0]:
+        return field.metadata["help"]
+    if isinstance(default, bool):
+        shown = flags[0].split("/")[0 if default else 1]
+    else:
+        shown = ",".join(map(str, default)) if isinstance(default, tuple) else str(default)
+    return f"{field.metadata['help']}  [default: {shown}]"
+
+
+def _cli_type(hint) -> type:
+    """The type the option parses: X for `X | None`, and str (comma-separated) for a tuple."""
+    if typing.get_origin(hint) in (typing.Union, types.UnionType):
+        hint = next(t for t in typing.get_args(hint) if t is not type(None))
+    return str if typing.get_origin(hint) is tuple else hint
+
+
+def _run_options() -> list[inspect.Parameter]:
+    """One option per RunConfig field, named and explained by the field's metadata."""
+    hints = typing.get_type_hints(RunConfig)
+    return [inspect.Parameter(field.name, inspect.Parameter.KEYWORD_ONLY,
+                              annotation=Optional[_cli_type(hints[field.name])],
+                              default=typer.Option(None, *field.metadata["flags"], help=_help(field)))
+            for field in dataclasses.fields(RunConfig)]
+
+
+def _sweepable_options() -> list[inspect.Parameter]:
+    """One option per sweepable hyper-parameter: --inv-temp and the course's --inv_temp, say."""
+    return [inspect.Parameter(name, inspect.Parameter.KEYWORD_ONLY, annotation=Optional[str], default=typer.Option(
+        None, *dict.fromkeys((f"--{name.replace('_', '-')}", f"--{name}")),
+        help=f"{', '.join(agents)}: a value, or comma-separated values to sweep"))
+        for name, agents in SWEEPABLE.items()]
+
+
+def _run_values(flags: dict) -> dict:
+    """RunConfig's values from the flags given; a tuple field's comma-separated integers become a tuple."""
+    hints, values = typing.get_type_hints(RunConfig), {}
+    for field in dataclasses.fields(RunConfig):
+        raw = flags[field.name]
+        if typing.get_origin(hints[field.name]) is tuple and raw is not None:
+            try:
+                raw = tuple(int(s) for s in raw.split(",") if s.strip())
+            except ValueError:
+                raise typer.BadParameter(f"{field.metadata['flags'][0]} takes comma-separated integers such as "
+                                         f"0,1, not {raw!r}.")
+        values[field.name] = raw
+    return values
+
+
+def _hparam_values(agent: str, flags: dict) -> tuple[dict, dict]:
+    """The sweepable hyper-parameter flags given: one value each → an agent override, several → a sweep axis."""
+    overrides, sweep = {}, {}
+    for name, agents in SWEEPABLE.items():
+        value = flags[name]
+        if value is None:
+            continue
+        if agent not in agents:
+            raise typer.BadParameter(f"--{name} applies to {', '.join(agents)}, not {agent}.")
         try:
-            return tuple(int(s) for s in seeds.split(",") if s.strip())
+            values = [float(v) for v in value.split(",") if v.strip()]
         except ValueError:
-            raise typer.BadParameter(f"--seeds takes comma-separated integers such as 0,1, not {seeds!r}.")
-    return None if seed is None else (seed,)
+            raise typer.BadParameter(f"--{name} takes numbers (comma-separated to sweep), not {value!r}.")
+        if len(values) == 1:
+            overrides[name] = values[0]
+        else:
+            sweep[name] = values
+    return overrides, sweep
 
 
 def _parse_set(pairs: list[str]) -> dict:
@@ -46,47 +117,9 @@ def _parse_set(pairs: list[str]) -> dict:
     return values
 
 
-@app.command()
 def train(
-    agent: str = typer.Option("fql", "--agent", "--base_config", "--base-config", help="sacbc, fql, ifql, dsrl, qsm"),
-    env: str = typer.Option("cube-single-play-singletask-task1-v0", "--env", "--env_name", "--env-name"),
-    seed: Optional[int] = typer.Option(None, "--seed"),
-    seeds: Optional[str] = typer.Option(None, "--seeds", help="comma-separated; run as one vmapped program"),
-    run_group: Optional[str] = typer.Option(None, "--run-group", "--run_group"),
-    run_name: Optional[str] = typer.Option(None, "--run-name", "--run_name"),
-    offline_steps: Optional[int] = typer.Option(None, "--offline-steps", "--offline_training_steps"),
-    online_steps: Optional[int] = typer.Option(None, "--online-steps", "--online_training_steps"),
-    log_interval: Optional[int] = typer.Option(None, "--log-interval", "--log_interval"),
-    eval_interval: Optional[int] = typer.Option(None, "--eval-interval", "--eval_interval"),
-    eval_episodes: Optional[int] = typer.Option(None, "--eval-episodes", "--num_eval_trajectories"),
-    eval_deterministic: Optional[bool] = typer.Option(None, "--eval-deterministic/--eval-stochastic"),
-    save_interval: Optional[int] = typer.Option(None, "--save-interval", "--save_interval"),
-    num_envs: Optional[int] = typer.Option(None, "--num-envs", "--num_envs"),
-    utd: Optional[int] = typer.Option(None, "--utd", help="updates per online env transition"),
-    scan_unroll: Optional[int] = typer.Option(None, "--scan-unroll", help="unroll of the scanned update loops (speed)"),
-    physics: Optional[str] = typer.Option(None, "--physics", help="MJX backend: jax, or warp (MuJoCo Warp, cube envs, "
-                                          'needs `pip install "mujoco-mjx\\[warp]"`; ~25x the env-steps/s on a GPU)'),
-    buffer_capacity: Optional[int] = typer.Option(None, "--replay-buffer-capacity", "--replay_buffer_capacity"),
-    offline_data: Optional[int] = typer.Option(None, "--offline-data", "--offline_data"),
-    offline_ratio: Optional[float] = typer.Option(None, "--offline-ratio", "--offline_ratio"),
-    wsrl_steps: Optional[int] = typer.Option(None, "--wsrl-steps", "--wsrl_steps"),
-    alpha: Optional[str] = typer.Option(None, "--alpha", help="a value, or comma-separated values to sweep"),
-    expectile: Optional[str] = typer.Option(None, "--expectile"),
-    inv_temp: Optional[str] = typer.Option(None, "--inv-temp", "--inv_temp"),
-    noise_scale: Optional[str] = typer.Option(None, "--noise-scale", "--noise_scale"),
+    seed: Optional[int] = typer.Option(None, "--seed", help="one seed: --seeds N (--seeds wins if both are given)"),
     agent_set: list[str] = typer.Option([], "--set", help="agent config override key=value (repeatable)"),
-    dataset_path: Optional[str] = typer.Option(None, "--dataset-path", "--dataset_path"),
-    preset: Optional[str] = typer.Option(None, "--preset", help="'test': CPU-scale nets and phases"),
-    exp_dir: Optional[str] = typer.Option(None, "--exp-dir"),
-    checkpoint_dir: Optional[str] = typer.Option(None, "--checkpoint-dir"),
-    resume: bool = typer.Option(False, "--resume", help="continue the run named --run-name from its checkpoint"),
-    online_from: Optional[str] = typer.Option(None, "--online-from", help="start the online phase from another "
-                                              "run's finished offline phase (its checkpoint dir), same flags for "
-                                              "that phase; its logs are copied: O2O variants share one offline run"),
-    time_limit_s: Optional[float] = typer.Option(None, "--time-limit-s", help="checkpoint and stop before the "
-                                                 "chunk (and evaluation) that would pass this wall time "
-                                                 "(then --resume)"),
-    progress: bool = typer.Option(True, "--progress/--no-progress"),
     distributed: bool = typer.Option(False, "--distributed", help="one program over several processes or hosts "
                                      "(jax.distributed; SLURM, Open MPI and Cloud TPU are detected): run the same "
                                      "command in each; process 0 writes the run directories"),
@@ -94,44 +127,27 @@ def train(
                                               "process 0's host:port (with --num-processes, --process-id)"),
     num_processes: Optional[int] = typer.Option(None, "--num-processes", help="--distributed: processes in all"),
     process_id: Optional[int] = typer.Option(None, "--process-id", help="--distributed: this one's, 0 to N-1"),
+    **flags,
 ):
     """Run one experiment end to end: offline phase, online phase, evaluations, logs, plot, checkpoints.
 
-    Comma-separated values of --alpha/--expectile/--inv_temp/--noise_scale, times --seeds, run as one vmapped
-    program with one output directory per run (`mjx-o2o sweep` is the same command)."""
+    Comma-separated values of the hyper-parameter flags (--alpha, ...), times --seeds, run as one vmapped program
+    with one output directory per run (`mjx-o2o sweep` is the same command)."""
     from mjx_o2o.distributed import initialize, is_main
 
     if distributed:
         initialize(coordinator, num_processes, process_id)  # before anything computes: the devices become global
     elif (coordinator, num_processes, process_id) != (None, None, None):
         raise typer.BadParameter("--coordinator, --num-processes and --process-id take effect with --distributed.")
-    import configs
     from mjx_o2o.train.run import train as run_train
 
-    agent_overrides, sweep = _parse_set(agent_set), {}
-    for name, value in (("alpha", alpha), ("expectile", expectile), ("inv_temp", inv_temp),
-                        ("noise_scale", noise_scale)):
-        if value is not None:
-            if agent not in AGENT_FLAGS[name]:
-                raise typer.BadParameter(f"--{name} applies to {', '.join(AGENT_FLAGS[name])}, not {agent}.")
-            try:
-                values = [float(v) for v in value.split(",") if v.strip()]
-            except ValueError:
-                raise typer.BadParameter(f"--{name} takes numbers (comma-separated to sweep), not {value!r}.")
-            if len(values) == 1:
-                agent_overrides[name] = values[0]
-            else:
-                sweep[name] = values
-    config = configs.run_config(
-        preset=preset, env_name=env, agent=agent, seeds=_parse_seeds(seed, seeds), run_group=run_group,
-        run_name=run_name, offline_steps=offline_steps, online_steps=online_steps, log_interval=log_interval,
-        eval_interval=eval_interval, eval_episodes=eval_episodes, eval_deterministic=eval_deterministic,
-        save_interval=save_interval, num_envs=num_envs, utd=utd, scan_unroll=scan_unroll, physics=physics,
-        buffer_capacity=buffer_capacity, offline_data=offline_data, offline_ratio=offline_ratio,
-        wsrl_steps=wsrl_steps, dataset_path=dataset_path, exp_dir=exp_dir, checkpoint_dir=checkpoint_dir,
-        resume=resume, progress=progress, time_limit_s=time_limit_s, online_from=online_from)
+    values, agent_overrides = _run_values(flags), _parse_set(agent_set)
+    if values["seeds"] is None and seed is not None:
+        values["seeds"] = (seed,)
+    config = RunConfig.from_flags(**values)
+    overrides, sweep = _hparam_values(config.agent, flags)
     compile_cache.enable(config.physics)
-    outputs = run_train(config, agent_overrides, sweep)
+    outputs = run_train(config, {**agent_overrides, **overrides}, sweep)
     if not is_main():
         return
     for run_dir, row in zip(outputs.run_dirs, outputs.final_eval):
@@ -141,6 +157,14 @@ def train(
                    f"{outputs.checkpoint_dir.name}")
     typer.echo(f"checkpoints: {outputs.checkpoint_dir}")
 
+
+# typer reads the options off the signature: RunConfig's fields, the agents' sweepable hyper-parameters, then the
+# parameters above.
+train.__signature__ = inspect.Signature([
+    *_run_options(), *_sweepable_options(),
+    *(p.replace(kind=p.KEYWORD_ONLY) for p in inspect.signature(train, eval_str=True).parameters.values()
+      if p.kind is not p.VAR_KEYWORD)])
+app.command()(train)
 
 app.command("sweep", help="Same as train; give comma-separated hyper-parameter values to sweep them.")(train)
 
@@ -180,7 +204,7 @@ def data_generate(
                                 "where the env has it"),
     workers: Optional[int] = typer.Option(None, "--workers", help="ogbench-cpu processes (default: CPU cores)"),
     physics: str = typer.Option("jax", "--physics", help="mjx backend's physics: jax, or warp (MuJoCo Warp, cube "
-                                'envs, needs `pip install "mujoco-mjx\\[warp]"`)'),
+                                'envs, needs `pip install "mujoco-mjx[warp]"`)'),
     episodes_per_batch: int = typer.Option(256, "--episodes-per-batch", help="mjx backend: episodes per jitted "
                                            "call (more is faster on a GPU, up to its memory)"),
 ):
@@ -199,41 +223,52 @@ def data_generate(
 @experts_app.command("train")
 def experts_train(
     task: str = typer.Option(..., "--task", help="walker (reach an xy goal) or dribbler (ball to a goal)"),
-    steps: int = typer.Option(5_000_000, "--steps", help="env steps in total (over all envs)"),
+    steps: int = typer.Option(5_120_000, "--steps", help="env steps in total (over all envs): the run's "
+                              "--online-steps"),
     num_envs: int = typer.Option(1024, "--num-envs", "--num_envs"),
     out: Optional[str] = typer.Option(None, "--out", help="experts dir (default $MJX_O2O_EXPERTS, else "
                                       "checkpoints/experts); writes <out>/<task>/"),
     steps_per_chunk: Optional[int] = typer.Option(None, "--steps-per-chunk", help="env steps per jitted call and "
-                                                  "curve row (default 100 iterations)"),
-    updates_per_iteration: int = typer.Option(32, "--updates-per-iteration", help="SAC updates per step of all envs"),
+                                                  "train.csv row: the run's --log-interval (default 100 "
+                                                  "iterations, at most --steps)"),
+    updates_per_iteration: int = typer.Option(32, "--updates-per-iteration", help="SAC updates per step of all "
+                                              "envs (the run's --utd times --num-envs)"),
     random_steps: int = typer.Option(100_000, "--random-steps", help="uniform-random env steps before updates"),
     batch_size: int = typer.Option(1024, "--batch-size"),
     hidden_dims: str = typer.Option("256,256", "--hidden-dims"),
     buffer_capacity: int = typer.Option(1_000_000, "--replay-buffer-capacity"),
-    save_interval: int = typer.Option(1_000_000, "--save-interval", help="env steps between checkpoints"),
-    eval_episodes: int = typer.Option(256, "--eval-episodes", help="deterministic episodes at the end; 0 skips"),
+    save_interval: Optional[int] = typer.Option(None, "--save-interval", help="env steps between checkpoints "
+                                                "(default 10 chunks)"),
+    eval_interval: Optional[int] = typer.Option(None, "--eval-interval", help="env steps between evaluations "
+                                                "(default --save-interval); also at the start and the end"),
+    eval_episodes: int = typer.Option(256, "--eval-episodes", help="deterministic episodes per evaluation"),
     seed: int = typer.Option(0, "--seed"),
-    resume: bool = typer.Option(False, "--resume", help="continue <out>/<task> to --steps with its stored config"),
+    resume: bool = typer.Option(False, "--resume", help="continue <out>/<task> (give the flags it started with)"),
     overwrite: bool = typer.Option(False, "--overwrite"),
     time_limit_s: Optional[float] = typer.Option(None, "--time-limit-s", help="checkpoint and stop before the "
                                                  "chunk that would pass this wall time (then --resume)"),
     progress: bool = typer.Option(True, "--progress/--no-progress"),
 ):
-    """SAC on num_envs MJX envs inside jit: Orbax checkpoints, curve.csv and summary.json in <out>/<task>/."""
-    from mjx_o2o.experts import ExpertConfig, experts_dir, train_expert
+    """SAC as an online-only run on num_envs MJX envs: the run's logs and checkpoints, expert.json, actor.npz and
+    summary.json in <out>/<task>/."""
+    from mjx_o2o.experts import experts_dir
+    from mjx_o2o.train.experts import train_expert
 
     compile_cache.enable()
     try:
         dims = tuple(int(d) for d in hidden_dims.split(",") if d.strip())
     except ValueError:
         raise typer.BadParameter(f"--hidden-dims takes comma-separated widths such as 256,256, not {hidden_dims!r}.")
-    config = ExpertConfig(task=task, total_steps=steps, num_envs=num_envs,
-                          steps_per_chunk=steps_per_chunk or 100 * num_envs, random_steps=random_steps,
-                          updates_per_iteration=updates_per_iteration, buffer_capacity=buffer_capacity,
-                          hidden_dims=dims, batch_size=batch_size, save_interval=save_interval,
-                          eval_episodes=eval_episodes, seed=seed)
-    summary = train_expert(config, experts_dir(out), resume=resume, overwrite=overwrite, time_limit_s=time_limit_s,
-                           progress=progress)
+    chunk = steps_per_chunk or min(100 * num_envs, steps)
+    save_interval = save_interval or 10 * chunk
+    run_settings = dict(seeds=(seed,), online_steps=steps, num_envs=num_envs, log_interval=chunk,
+                        utd=updates_per_iteration / num_envs, random_steps=random_steps,
+                        buffer_capacity=buffer_capacity, save_interval=save_interval,
+                        eval_interval=eval_interval or save_interval, eval_episodes=eval_episodes, resume=resume,
+                        time_limit_s=time_limit_s, progress=progress)
+    summary = train_expert(task, experts_dir(out, writing=True), run_settings,
+                           dict(hidden_dims=dims, batch_size=batch_size),
+                           overwrite=overwrite)
     typer.echo(" ".join(f"{k}={v:.3f}" if isinstance(v, float) else f"{k}={v}" for k, v in summary.items()))
 
 

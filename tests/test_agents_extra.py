@@ -13,6 +13,7 @@ import envs
 from mjx_o2o.agents import dsrl, get_agent, ifql, qsm
 from mjx_o2o.agents.common import aggregate
 from mjx_o2o.data.datasets import load_for_env
+from mjx_o2o.train.config import RunConfig
 from mjx_o2o.train.run import train
 
 AGENTS = ("ifql", "dsrl", "qsm")
@@ -149,9 +150,9 @@ LEARNS_STEPS, LEARNS_THRESHOLD = 6_000, 0.35
 
 @pytest.mark.parametrize("name", AGENTS)
 def test_learns_pointmass_offline(name, tmp_path):
-    run_config = configs.run_config(preset="test", env_name="pointmass", agent=name, offline_steps=LEARNS_STEPS,
-                                    online_steps=0, eval_interval=LEARNS_STEPS, save_interval=LEARNS_STEPS,
-                                    exp_dir=str(tmp_path / "exp"), checkpoint_dir=str(tmp_path / "ckpt"),
-                                    progress=False)
+    run_config = RunConfig.from_flags(preset="test", env_name="pointmass", agent=name, offline_steps=LEARNS_STEPS,
+                                      online_steps=0, eval_interval=LEARNS_STEPS, save_interval=LEARNS_STEPS,
+                                      exp_dir=str(tmp_path / "exp"), checkpoint_dir=str(tmp_path / "ckpt"),
+                                      progress=False)
     outputs = train(run_config)
     assert outputs.final_eval[0]["eval/success_rate"] >= LEARNS_THRESHOLD, outputs.final_eval

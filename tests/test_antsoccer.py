@@ -11,7 +11,9 @@ import pytest
 
 pytest.importorskip("ogbench")
 
-from envs.locomotion import antsoccer, fidelity  # noqa: E402
+from envs.locomotion import antsoccer  # noqa: E402
+
+import antsoccer_reference  # noqa: E402
 
 ROLLOUT_STEPS = 10
 # Measured with the default solver (Newton 4 / line search 8, float32): ≤ 1e-4 after one step, median ≤ 4e-4
@@ -22,7 +24,7 @@ TENTH_STEP_QPOS_MEDIAN_TOL = 5e-3
 
 @pytest.fixture(scope="session")
 def cpu_env():
-    return fidelity.make_cpu_env(1)
+    return antsoccer_reference.make_cpu_env(1)
 
 
 @pytest.fixture(scope="session")
@@ -34,12 +36,12 @@ def env():
 
 @pytest.fixture(scope="session")
 def rollout(env):
-    return fidelity.make_mjx_rollout(env)
+    return antsoccer_reference.make_mjx_rollout(env)
 
 
 @pytest.fixture(scope="session")
 def reset_states(cpu_env):
-    return fidelity.cpu_resets(cpu_env, 6, seed=3)
+    return antsoccer_reference.cpu_resets(cpu_env, 6, seed=3)
 
 
 def test_layout_matches_ogbench(env, cpu_env):
@@ -58,7 +60,7 @@ def test_layout_matches_ogbench(env, cpu_env):
 
 
 def test_observation_is_qpos_qvel_on_matched_states(env, cpu_env):
-    assert fidelity.observation_gap(env, cpu_env, num_states=4, seed=0) < 1e-5
+    assert antsoccer_reference.observation_gap(env, cpu_env, num_states=4, seed=0) < 1e-5
 
 
 def test_box_walls_reproduce_ogbench_in_c_mujoco(cpu_env, reset_states):
@@ -68,7 +70,7 @@ def test_box_walls_reproduce_ogbench_in_c_mujoco(cpu_env, reset_states):
     rng = np.random.default_rng(0)
     for qpos, qvel in zip(*reset_states):
         actions = rng.uniform(-1, 1, (30, 8))
-        cpu = fidelity.cpu_rollout(cpu_env, qpos, qvel, actions)
+        cpu = antsoccer_reference.cpu_rollout(cpu_env, qpos, qvel, actions)
         data.qpos[:], data.qvel[:] = qpos, qvel
         mujoco.mj_forward(boxes, data)
         obs = []
@@ -95,7 +97,7 @@ def test_pre_success_timing_and_termination_match_cpu(env, cpu_env, rollout, res
     qpos[antsoccer.BALL_XY] = np.asarray(env.goal_xy) + [0.45, 0.0]
     qvel[15:18] = [6.0, 0.0, 0.0]
     actions = np.zeros((ROLLOUT_STEPS, 8))
-    ours, cpu = rollout(qpos, qvel, actions), fidelity.cpu_rollout(cpu_env, qpos, qvel, actions)
+    ours, cpu = rollout(qpos, qvel, actions), antsoccer_reference.cpu_rollout(cpu_env, qpos, qvel, actions)
     np.testing.assert_array_equal(ours["reward"], cpu["reward"])
     np.testing.assert_array_equal(ours["terminated"], cpu["terminated"])
     assert ours["reward"][0] == 0.0 and ours["terminated"][0] and not ours["terminated"][1:].any()
@@ -107,7 +109,7 @@ def test_short_trajectory_matches_cpu(rollout, cpu_env, reset_states):
     first_step_gap, last_step_gap = [], []
     for qpos, qvel in zip(*reset_states):
         actions = rng.uniform(-1, 1, (ROLLOUT_STEPS, 8))
-        ours, cpu = rollout(qpos, qvel, actions), fidelity.cpu_rollout(cpu_env, qpos, qvel, actions)
+        ours, cpu = rollout(qpos, qvel, actions), antsoccer_reference.cpu_rollout(cpu_env, qpos, qvel, actions)
         gap = np.abs(ours["obs"][:, :22] - cpu["obs"][:, :22]).max(axis=1)
         first_step_gap.append(gap[0])
         last_step_gap.append(gap[-1])
@@ -119,7 +121,7 @@ def test_short_trajectory_matches_cpu(rollout, cpu_env, reset_states):
 
 
 def test_reset_noise_matches_ogbench(env, cpu_env):
-    stats = fidelity.reset_statistics(env, cpu_env, num_resets=300, seed=0)
+    stats = antsoccer_reference.reset_statistics(env, cpu_env, num_resets=300, seed=0)
     mean, std = np.asarray(stats["mjx_mean"]), np.asarray(stats["mjx_std"])
     low, high = np.asarray(stats["mjx_min"]), np.asarray(stats["mjx_max"])
     qpos0 = env.mj_model.qpos0

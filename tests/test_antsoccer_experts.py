@@ -1,13 +1,13 @@
 """antsoccer experts and navigate data: task semantics on constructed states, a tiny SAC run, a tiny collection.
 
-Two programs compile (one SAC chunk of the walker task, one navigate rollout), each once per session; the rest
+A tiny SAC run of the walker task compiles (its start, evaluation and chunk) and one navigate rollout; the rest
 is pure functions on constructed states.
 """
 
 import csv
-import dataclasses
 import json
 import shutil
+from pathlib import Path
 
 import jax
 import jax.numpy as jnp
@@ -22,10 +22,11 @@ from envs.locomotion import navigate  # noqa: E402
 from mjx_o2o import cli, experts  # noqa: E402
 from mjx_o2o.agents import sacbc  # noqa: E402
 from mjx_o2o.checkpoint import CheckpointError  # noqa: E402
+from mjx_o2o.train import experts as expert_training  # noqa: E402
 
-TINY = dict(num_envs=8, steps_per_chunk=128, random_steps=64, updates_per_iteration=2, buffer_capacity=1024,
-            hidden_dims=(16, 16), batch_size=32, save_interval=10**9, eval_episodes=0)
+TINY_NETWORK = dict(hidden_dims=(16, 16), batch_size=32)
 TINY_STEPS = 256
+COMMITTED_EXPERTS = Path(__file__).resolve().parents[1] / "mjx_o2o" / "assets" / "experts"
 
 
 def qpos_with(agent_xy=(0.0, 0.0), ball_xy=(0.0, 0.0), torso_z=0.75):
@@ -133,44 +134,69 @@ def test_stuck_detector_needs_150_steps_within_2():
     assert not bool(navigate.is_stuck(jnp.asarray(400), moved, here, no_virtual))
 
 
+def tiny_settings(**changes):
+    """A tiny walker run: 8 envs, 2 chunks of 128 env steps, seed steps to 64, 2 updates per iteration."""
+    return {**dict(online_steps=TINY_STEPS, num_envs=8, log_interval=128, random_steps=64, utd=2 / 8,
+                   buffer_capacity=1024, save_interval=128 * 100, eval_interval=128 * 100, eval_episodes=2,
+                   progress=False), **changes}
+
+
 @pytest.fixture(scope="session")
 def trained_walker(tmp_path_factory):
+    """A time-limited start that stops at its first checkpoint, then a resume that finishes it; episodes of 20
+    steps, so that each evaluation steps its 2 episodes 20 times, not 500."""
     out = tmp_path_factory.mktemp("experts")
-    config = experts.ExpertConfig(task="walker", total_steps=TINY_STEPS, **TINY)
-    return out, experts.train_expert(config, out, progress=False)
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(tasks.WalkerTask, "episode_length", 20)
+        stopped = expert_training.train_expert("walker", out, tiny_settings(time_limit_s=1e-3), TINY_NETWORK)
+        finished = expert_training.train_expert("walker", out, tiny_settings(resume=True), TINY_NETWORK)
+    return out, stopped, finished
 
 
-def test_tiny_expert_training_writes_checkpoint_curve_and_config(trained_walker):
-    out, summary = trained_walker
+def test_a_time_limited_stop_writes_what_a_resume_finishes(trained_walker):
+    out, stopped, summary = trained_walker
+    assert not stopped["finished"] and stopped["env_steps"] == 0 and stopped["updates"] == 0
+    assert 0.0 <= stopped["success_rate"] <= 1.0 and stopped["eval_episodes"] == 2
     assert summary["finished"] and summary["env_steps"] == TINY_STEPS
+    assert json.loads((out / "walker" / "summary.json").read_text()) == summary
+
+
+def test_tiny_expert_training_writes_its_run_and_the_collectors_files(trained_walker):
+    out, _, summary = trained_walker
     # 32 iterations of 8 envs, updates from 64 env steps on (iteration 8): 24 iterations × 2 updates.
     assert summary["updates"] == 48
-    rows = list(csv.DictReader(open(out / "walker" / "curve.csv")))
-    assert [int(r["env_steps"]) for r in rows] == [128, 256]
-    assert list(rows[0]) == list(experts.CURVE_COLUMNS)
-    assert all(np.isfinite(float(r[c])) for r in rows for c in experts.CURVE_COLUMNS)
-    # every goal of an episode that ended in the chunk is one of the chunk's goal events
-    assert all(float(r["goals_per_1k_steps"]) * 128 / 1000 >= float(r["goals_per_episode"]) * int(r["episodes"])
-               for r in rows)
-    assert json.loads((out / "walker" / "expert.json").read_text())["hidden_dims"] == [16, 16]
+    run_dir = next((out / "walker" / "runs").glob("*/*/walker_seed0"))
+    train_rows = list(csv.DictReader(open(run_dir / "train.csv")))
+    assert [int(r["step"]) for r in train_rows] == [128, 256]
+    assert all(np.isfinite(float(r["critic/loss"])) for r in train_rows)
+    eval_rows = list(csv.DictReader(open(run_dir / "eval.csv")))
+    assert eval_rows[-1]["step"] == str(TINY_STEPS)
+    assert float(eval_rows[-1]["eval/goals_per_episode"]) == summary["goals_per_episode"]
+    flags = json.loads((run_dir / "flags.json").read_text())
+    assert flags["agent"]["alpha"] == 0.0 and flags["agent"]["q_agg"] == "min" and flags["run"]["offline_steps"] == 0
+    stored = json.loads((out / "walker" / "expert.json").read_text())
+    assert stored["hidden_dims"] == [16, 16] and (stored["solver_iterations"], stored["solver_ls_iterations"]) == (4, 8)
     agent = experts.load_expert(out, "walker")
-    assert int(agent.step) == 48
     action = experts.act_deterministic(agent, jnp.zeros(tasks.WALKER_OBS_SIZE))
     assert action.shape == (8,) and bool(jnp.all(jnp.abs(action) <= 1.0))
     with pytest.raises(FileExistsError, match="--resume"):
-        experts.train_expert(experts.ExpertConfig(task="walker", **TINY), out)
+        expert_training.train_expert("walker", out, tiny_settings(), TINY_NETWORK)
 
 
-def test_an_expert_kept_as_its_actor_file_acts_as_the_full_checkpoint(trained_walker, tmp_path):
-    out, _ = trained_walker
+def test_the_exported_actor_acts_as_the_runs_checkpoint(trained_walker, tmp_path):
+    out, _, _ = trained_walker
+    run = expert_training.Run(expert_training.run_config("walker", out, **tiny_settings(resume=True)),
+                              experts.sac_overrides(**TINY_NETWORK))
+    trained, step = expert_training.trained_agent(run)
+    assert step == TINY_STEPS and int(trained.step) == 48
     kept = tmp_path / "walker"
     kept.mkdir()
     for name in ("expert.json", experts.ACTOR_FILE):
         shutil.copy(out / "walker" / name, kept / name)
     obs = jax.random.normal(jax.random.PRNGKey(1), (5, tasks.WALKER_OBS_SIZE))
-    full, light = experts.load_expert(out, "walker"), experts.load_expert(tmp_path, "walker")
+    light = experts.load_expert(tmp_path, "walker")
     assert (kept / experts.ACTOR_FILE).stat().st_size < 10_000  # 16-unit nets here; ~0.3 MB at 256 units
-    np.testing.assert_array_equal(experts.act_deterministic(full, obs), experts.act_deterministic(light, obs))
+    np.testing.assert_array_equal(experts.act_deterministic(trained, obs), experts.act_deterministic(light, obs))
     stored = json.loads((kept / "expert.json").read_text())
     (kept / "expert.json").write_text(json.dumps({**stored, "hidden_dims": [32, 32]}))
     with pytest.raises(CheckpointError, match="other sizes"):
@@ -181,59 +207,93 @@ def test_an_expert_kept_as_its_actor_file_acts_as_the_full_checkpoint(trained_wa
         experts.load_expert(tmp_path, "walker")
 
 
+def test_the_committed_experts_load_and_act():
+    for task in tasks.TASKS:
+        agent = experts.load_expert(COMMITTED_EXPERTS, task)
+        action = experts.act_deterministic(agent, jnp.zeros(tasks.TASKS[task].observation_size_))
+        assert action.shape == (8,) and bool(jnp.all(jnp.abs(action) <= 1.0))
+
+
 def test_resuming_a_finished_expert_returns_its_summary_without_training(trained_walker, monkeypatch):
-    out, summary = trained_walker
-    monkeypatch.setattr(experts, "ExpertTrainer", lambda config: pytest.fail("a finished expert was rebuilt"))
-    resumed = experts.train_expert(experts.ExpertConfig(task="walker", total_steps=TINY_STEPS, **TINY), out,
-                                   resume=True, progress=False)
+    out, _, summary = trained_walker
+    monkeypatch.setattr(expert_training, "Run", lambda *a, **k: pytest.fail("a finished expert was rebuilt"))
+    resumed = expert_training.train_expert("walker", out, tiny_settings(resume=True), TINY_NETWORK)
     assert resumed == summary and resumed["finished"]
 
 
-def test_a_time_limited_stop_is_evaluated_and_a_reached_step_count_finishes_it(tmp_path, monkeypatch):
-    config = experts.ExpertConfig(task="walker", total_steps=TINY_STEPS, **{**TINY, "eval_episodes": 2})
-    stopped = experts.train_expert(config, tmp_path, time_limit_s=0.0, progress=False)
-    assert not stopped["finished"] and stopped["env_steps"] == config.steps_per_chunk
-    assert stopped["eval_episodes"] == config.eval_episodes and 0.0 <= stopped["success_rate"] <= 1.0
-    assert json.loads((tmp_path / "walker" / "summary.json").read_text()) == stopped
-    monkeypatch.setattr(experts, "ExpertTrainer", lambda config: pytest.fail("a reached step count was rebuilt"))
-    reached = experts.train_expert(dataclasses.replace(config, total_steps=stopped["env_steps"]), tmp_path,
-                                   resume=True, progress=False)
-    assert reached == {**stopped, "finished": True}
-
-
-def test_a_start_that_failed_before_its_first_save_does_not_block_the_next(tmp_path, monkeypatch):
-    def no_ogbench(config):
+def test_a_start_that_failed_before_its_first_checkpoint_does_not_block_the_next(tmp_path, monkeypatch):
+    def no_ogbench(*args, **kwargs):
+        (tmp_path / "walker" / "runs" / "sac").mkdir(parents=True)  # left behind by the failed start
         raise ImportError("antsoccer needs the ogbench package")
-    monkeypatch.setattr(experts, "ExpertTrainer", no_ogbench)
-    config = experts.ExpertConfig(task="walker", total_steps=TINY_STEPS, **TINY)
+    monkeypatch.setattr(expert_training, "Run", no_ogbench)
     with pytest.raises(ImportError):
-        experts.train_expert(config, tmp_path, progress=False)
-    assert (tmp_path / "walker" / "expert.json").exists()
-    monkeypatch.setattr(experts, "ExpertTrainer", lambda config: pytest.fail("restarted"))
+        expert_training.train_expert("walker", tmp_path, tiny_settings(), TINY_NETWORK)
+    monkeypatch.setattr(expert_training, "Run", lambda *a, **k: pytest.fail("restarted"))
     with pytest.raises(pytest.fail.Exception, match="restarted"):  # no FileExistsError: it starts again
-        experts.train_expert(config, tmp_path, progress=False)
-    with pytest.raises(CheckpointError, match="before its first checkpoint"):
-        experts.train_expert(config, tmp_path, resume=True, progress=False)
+        expert_training.train_expert("walker", tmp_path, tiny_settings(), TINY_NETWORK)
+    assert not (tmp_path / "walker" / "runs").exists()  # the stale dirs went, so the run keeps its name
+    with pytest.raises(CheckpointError, match="nothing to resume"):
+        expert_training.train_expert("walker", tmp_path, tiny_settings(resume=True), TINY_NETWORK)
+
+
+def test_bad_expert_settings_are_rejected_before_any_file_is_touched(trained_walker, monkeypatch):
+    out, _, _ = trained_walker
+    monkeypatch.setattr(expert_training, "Run", lambda *a, **k: pytest.fail("a run was built"))
+    with pytest.raises(ValueError, match="--task walker or dribbler"):
+        expert_training.train_expert("runner", out, tiny_settings(), TINY_NETWORK)
+    with pytest.raises(ValueError, match="--utd x --num-envs"):
+        expert_training.train_expert("walker", out, tiny_settings(utd=0.1), TINY_NETWORK, overwrite=True)
+    assert (out / "walker" / experts.ACTOR_FILE).exists()
 
 
 def test_missing_experts_name_the_training_command(tmp_path, monkeypatch):
     monkeypatch.setenv(experts.EXPERTS_ENV_VAR, str(tmp_path))
     with pytest.raises(CheckpointError, match="mjx-o2o experts train --task walker"):
         experts.load_experts()
-    with pytest.raises(ValueError, match="--task walker or dribbler"):
-        experts.ExpertConfig(task="runner")
+
+
+def test_experts_are_read_from_a_trained_pair_else_the_packaged_one_and_trained_into_checkpoints(tmp_path,
+                                                                                                 monkeypatch):
+    monkeypatch.delenv(experts.EXPERTS_ENV_VAR, raising=False)
+    monkeypatch.chdir(tmp_path)
+    trained = Path(experts.DEFAULT_EXPERTS_DIR)
+    assert experts.experts_dir() == experts.PACKAGED_EXPERTS_DIR
+    assert experts.experts_dir(writing=True) == trained
+    seen = {}
+    monkeypatch.setattr(expert_training, "train_expert", lambda task, out, *args, **kw: seen.update(out=out) or {})
+    assert CliRunner().invoke(cli.app, ["experts", "train", "--task", "walker"]).exit_code == 0
+    assert seen["out"] == trained  # never the installed package's folder
+    for count, task in enumerate(tasks.TASKS, 1):
+        (trained / task).mkdir(parents=True)
+        (trained / task / "expert.json").write_text("{}")
+        assert experts.experts_dir() == (trained if count == len(tasks.TASKS) else experts.PACKAGED_EXPERTS_DIR)
+    monkeypatch.setenv(experts.EXPERTS_ENV_VAR, str(tmp_path / "elsewhere"))
+    assert experts.experts_dir() == experts.experts_dir(writing=True) == tmp_path / "elsewhere"
+    assert experts.experts_dir(tmp_path / "given") == tmp_path / "given"
+
+
+def test_the_packaged_experts_act(tmp_path, monkeypatch):
+    monkeypatch.delenv(experts.EXPERTS_ENV_VAR, raising=False)
+    monkeypatch.chdir(tmp_path)
+    for task, (act, agent) in experts.load_experts().items():
+        action = act(agent, jnp.ones(tasks.TASKS[task].observation_size_))
+        assert action.shape == (tasks.ACTION_SIZE,) and bool(jnp.all(jnp.abs(action) <= 1.0))
 
 
 def test_cli_experts_train_passes_its_flags(monkeypatch, tmp_path):
     seen = {}
-    monkeypatch.setattr(experts, "train_expert", lambda config, out, **kw: seen.update(config=config, out=out, **kw)
-                        or {"task": config.task})
+    monkeypatch.setattr(expert_training, "train_expert", lambda task, out, run_settings, network, **kw:
+                        seen.update(task=task, out=out, run=run_settings, network=network, **kw) or {"task": task})
     result = CliRunner().invoke(cli.app, ["experts", "train", "--task", "dribbler", "--steps", "4096",
                                           "--num-envs", "64", "--out", str(tmp_path), "--hidden-dims", "64,64"])
     assert result.exit_code == 0, result.output
-    config = seen["config"]
-    assert (config.task, config.total_steps, config.num_envs, config.steps_per_chunk) == ("dribbler", 4096, 64, 6400)
-    assert config.hidden_dims == (64, 64) and str(seen["out"]) == str(tmp_path)
+    run = seen["run"]
+    assert (seen["task"], run["online_steps"], run["num_envs"], run["log_interval"]) == ("dribbler", 4096, 64, 4096)
+    assert run["utd"] * 64 == 32 and run["random_steps"] == 100_000 and run["seeds"] == (0,)
+    assert seen["network"]["hidden_dims"] == (64, 64) and str(seen["out"]) == str(tmp_path)
+    config = expert_training.run_config(seen["task"], seen["out"], **run)
+    assert config.env_name == "antsoccer-dribbler-expert" and config.agent == "sacbc" and config.offline_steps == 0
+    assert config.eval_success == "any" and config.eval_deterministic and config.updates_per_iteration == 32
 
 
 _ENV = {}
@@ -249,7 +309,7 @@ def navigate_env():
 
 @pytest.fixture(scope="session")
 def untrained_experts():
-    config = experts.sac_config(experts.ExpertConfig(task="walker", hidden_dims=(16, 16)))
+    config = experts.sac_config(hidden_dims=(16, 16))
     init = lambda task, seed: sacbc.init(jax.random.PRNGKey(seed), tasks.TASKS[task].observation_size_,
                                          tasks.ACTION_SIZE, config)
     return {task: (experts.act_deterministic, init(task, seed)) for seed, task in enumerate(tasks.TASKS)}
@@ -308,7 +368,7 @@ def test_generated_navigate_data_keeps_its_statistics_in_the_manifest_only(untra
 def test_the_navigate_collector_in_ogbenchs_cpu_env_is_paired_with_mjx(untrained_experts):
     """Same start state and keys in both sims: the first action is the MJX collector's, and the episodes part
     only as the physics does (benchmarks/navigate_transfer.py measures that at full length)."""
-    from envs.locomotion.fidelity import make_cpu_env, navigate_cpu_rollouts
+    from antsoccer_reference import make_cpu_env, navigate_cpu_rollouts
 
     apply_fns, params = (experts.act_deterministic,) * 2, tuple(p for _, p in untrained_experts.values())
     mjx = jax.device_get(navigate.rollout_episodes(navigate_env(), apply_fns, params, jax.random.PRNGKey(0), 2, 20))

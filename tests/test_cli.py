@@ -1,6 +1,8 @@
 """The console entry point: course flag aliases reach the run config; bad input ends in one line, exit code 2."""
 
+import dataclasses
 import importlib.util
+import re
 import subprocess
 import sys
 
@@ -8,9 +10,13 @@ import pytest
 from typer.testing import CliRunner
 
 from mjx_o2o import cli
+from mjx_o2o.agents import AGENTS, get_agent
+from mjx_o2o.train.config import RunConfig
 
 
-def test_course_flags_reach_the_run(monkeypatch):
+@pytest.fixture
+def seen(monkeypatch):
+    """What the command hands the trainer: a fake trainer records it and ends the command."""
     seen = {}
 
     def fake_train(config, agent_overrides, sweep):
@@ -18,6 +24,10 @@ def test_course_flags_reach_the_run(monkeypatch):
         raise SystemExit(0)
 
     monkeypatch.setattr("mjx_o2o.train.run.train", fake_train)
+    return seen
+
+
+def test_course_flags_reach_the_run(seen):
     result = CliRunner().invoke(cli.app, [
         "train", "--base_config", "sacbc", "--env_name", "pointmass", "--seed", "3", "--run_group", "g",
         "--offline_training_steps", "1000", "--online_training_steps", "500", "--alpha", "30",
@@ -31,18 +41,45 @@ def test_course_flags_reach_the_run(monkeypatch):
     assert seen["overrides"] == {"alpha": 30.0} and seen["sweep"] == {}
 
 
-def test_sweep_values_become_a_grid(monkeypatch):
-    seen = {}
+def test_a_preset_fills_only_the_settings_not_given(seen):
+    result = CliRunner().invoke(cli.app, ["train", "--preset", "test", "--num_envs", "2", "--eval-deterministic",
+                                          "--no-progress"])
+    assert result.exit_code == 0, result.output
+    assert seen["config"] == RunConfig(preset="test", num_envs=2, eval_deterministic=True, progress=False,
+                                       offline_steps=6_000, online_steps=1_000, log_interval=500, eval_interval=2_000,
+                                       save_interval=2_000, eval_episodes=16, scan_unroll=1)
 
-    def fake_train(config, agent_overrides, sweep):
-        seen.update(sweep=sweep, seeds=config.seeds)
-        raise SystemExit(0)
 
-    monkeypatch.setattr("mjx_o2o.train.run.train", fake_train)
+def test_each_agent_takes_its_sweepable_flags_only(seen):
+    """The hyper-parameter flags are the agents' `Config.sweepable`; another agent's flag is rejected by name."""
+    everyone = {name for agent in AGENTS for name in get_agent(agent).Config.sweepable}
+    for agent in AGENTS:
+        for name in everyone:
+            result = CliRunner().invoke(cli.app, ["train", "--agent", agent, f"--{name}", "0.5"])
+            if name in get_agent(agent).Config.sweepable:
+                assert result.exit_code == 0 and seen["overrides"] == {name: 0.5}, result.output
+            else:
+                assert result.exit_code == 2 and f"--{name} applies to" in result.output and f"not {agent}." in \
+                    result.output
+
+
+def test_help_shows_every_flag_whole_in_80_columns():
+    """Each RunConfig field's flags, course aliases included, and each hyper-parameter flag, uncut in `--help`."""
+    result = CliRunner().invoke(cli.app, ["train", "--help"], env={"COLUMNS": "80"}, terminal_width=80)
+    assert result.exit_code == 0, result.output
+    shown = set(re.findall(r"--[\w-]+", result.output))
+    flags = [name for field in dataclasses.fields(RunConfig) for decl in field.metadata["flags"]
+             for name in decl.split("/")]
+    flags += [f"--{name}" for name in cli.SWEEPABLE] + [f"--{name.replace('_', '-')}" for name in cli.SWEEPABLE]
+    assert sorted(set(flags) - shown) == []
+    assert max(map(len, result.output.splitlines())) <= 80
+
+
+def test_sweep_values_become_a_grid(seen):
     result = CliRunner().invoke(cli.app, ["sweep", "--agent", "fql", "--env", "pointmass",
                                           "--alpha", "30,100,300", "--seeds", "0,1"])
     assert result.exit_code == 0, result.output
-    assert seen == {"sweep": {"alpha": [30.0, 100.0, 300.0]}, "seeds": (0, 1)}
+    assert (seen["sweep"], seen["config"].seeds) == ({"alpha": [30.0, 100.0, 300.0]}, (0, 1))
 
 
 @pytest.mark.parametrize("args, message", [
@@ -72,10 +109,10 @@ def test_missing_warp_is_one_line_naming_the_fix(monkeypatch, capsys):
 
 
 def test_help_keeps_the_install_extra():
-    """Rich markup would eat `[warp]` from the help's install command."""
+    """Markup would eat `[warp]` from the help's install command (read with the help's line breaks undone)."""
     for command in (["train"], ["data", "generate"]):
         result = CliRunner().invoke(cli.app, [*command, "--help"], env={"COLUMNS": "400"})
-        assert 'pip install "mujoco-mjx[warp]"' in result.output, result.output
+        assert 'pip install "mujoco-mjx[warp]"' in re.sub(r"-\s+", "-", " ".join(result.output.split())), result.output
 
 
 def test_distributed_joins_before_the_run(monkeypatch):

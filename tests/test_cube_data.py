@@ -294,8 +294,8 @@ def test_backends_compare_from_their_manifests(mjx_files, tmp_path, run_benchmar
     bare = tmp_path / "old.manifest.json"
     bare.write_text(json.dumps({k: v for k, v in json.loads(manifests["mjx"].read_text()).items()
                                 if k != "statistics"}))
-    refused = run_benchmark("cube_data_compare.py", "--out", tmp_path / "again.json", "--manifests", f"old={bare}")
-    assert refused.returncode != 0 and "has no statistics" in refused.stderr and "regenerate" in refused.stderr
+    rejected = run_benchmark("cube_data_compare.py", "--out", tmp_path / "again.json", "--manifests", f"old={bare}")
+    assert rejected.returncode != 0 and "has no statistics" in rejected.stderr and "regenerate" in rejected.stderr
 
 
 def test_mjx_oracle_lifts_the_cube_toward_its_target(mjx_play):

@@ -15,8 +15,9 @@ import pytest
 pytest.importorskip("ogbench")
 
 from envs import registry  # noqa: E402
-from envs.manipspace import fidelity  # noqa: E402
 from envs.manipspace.cube_env import ARM_SAMPLING_BOUNDS, make_cube_double, make_cube_single  # noqa: E402
+
+import cube_reference  # noqa: E402
 
 pytestmark = pytest.mark.slow
 
@@ -24,18 +25,18 @@ pytestmark = pytest.mark.slow
 @pytest.fixture(scope="session")
 def single():
     env = make_cube_single(1)
-    return {"env": env, "cpu": fidelity.ogbench_env(1, 1), "reset": jax.jit(jax.vmap(env.reset)),
+    return {"env": env, "cpu": cube_reference.ogbench_env(1, 1), "reset": jax.jit(jax.vmap(env.reset)),
             "reset_to": jax.jit(jax.vmap(env.reset_to)), "step": jax.jit(jax.vmap(env.step))}
 
 
 @pytest.fixture(scope="session")
 def double():
-    return {"env": make_cube_double(1), "cpu": fidelity.ogbench_env(2, 1)}
+    return {"env": make_cube_double(1), "cpu": cube_reference.ogbench_env(2, 1)}
 
 
 @pytest.fixture(scope="session")
 def play(single):
-    return fidelity.play_states(single["cpu"], 12, seed=0)
+    return cube_reference.play_states(single["cpu"], 12, seed=0)
 
 
 def _batch(*arrays):
@@ -67,11 +68,11 @@ def test_scene_is_ogbench_model(single, double):
 
 def test_play_states_do_not_depend_on_numpy_global_draws(single):
     """OGBench's oracle draws from numpy's global generator; the harness's states must not follow it."""
-    first = fidelity.play_states(single["cpu"], 3, seed=0)
+    first = cube_reference.play_states(single["cpu"], 3, seed=0)
     np.random.seed(123)
     np.random.uniform(size=7)
     after = np.random.get_state()[1].copy()
-    for a, b in zip(first, fidelity.play_states(single["cpu"], 3, seed=0)):
+    for a, b in zip(first, cube_reference.play_states(single["cpu"], 3, seed=0)):
         np.testing.assert_array_equal(a, b)
     np.testing.assert_array_equal(np.random.get_state()[1], after)  # and the caller's generator is left as it was
 
@@ -79,23 +80,23 @@ def test_play_states_do_not_depend_on_numpy_global_draws(single):
 def test_observation_matches_cpu_env(single, play):
     qpos, qvel, ctrl = play
     state = single["reset_to"](jax.random.split(jax.random.PRNGKey(0), len(qpos)), *_batch(qpos, qvel, ctrl))
-    theirs = np.stack([fidelity.cpu_set_state(single["cpu"], p, v, c) for p, v, c in zip(qpos, qvel, ctrl)])
+    theirs = np.stack([cube_reference.cpu_set_state(single["cpu"], p, v, c) for p, v, c in zip(qpos, qvel, ctrl)])
     ours = np.asarray(state.obs)
     assert ours.shape == theirs.shape == (12, 28)
     np.testing.assert_allclose(np.delete(ours, 18, axis=1), np.delete(theirs, 18, axis=1), atol=1e-4)
-    # Pad contact force: MJX's float32 constraint solve vs C MuJoCo's float64 one (benchmarks/cube.md).
+    # Pad contact force: MJX's float32 constraint solve vs C MuJoCo's float64 one (docs/fidelity.md).
     np.testing.assert_allclose(ours[:, 18], theirs[:, 18], atol=0.15)
     assert (theirs[:, 18] > 0.5).any(), "play states should include grasps"
     reward, success = jax.vmap(single["env"].reward_and_success)(jnp.asarray(qpos, jnp.float32))
     for i, (p, v) in enumerate(zip(qpos, qvel)):
-        fidelity.cpu_set_state(single["cpu"], p, v)
+        cube_reference.cpu_set_state(single["cpu"], p, v)
         assert reward[i] == single["cpu"].unwrapped.compute_reward()
         assert success[i] == single["cpu"].unwrapped._success
 
 
 def test_reset_to_cpu_reset_state_gives_cpu_observation(single):
     # benchmarks/cube_fidelity.py --paired starts both envs so; 12 states with ctrl reuse the compile above.
-    cpu_obs, *states = zip(*(fidelity.cpu_reset_state(single["cpu"], seed) for seed in range(12)))
+    cpu_obs, *states = zip(*(cube_reference.cpu_reset_state(single["cpu"], seed) for seed in range(12)))
     state = single["reset_to"](jax.random.split(jax.random.PRNGKey(0), 12), *_batch(*map(np.stack, states)))
     np.testing.assert_allclose(np.asarray(state.obs), np.stack(cpu_obs), atol=1e-4)
 
@@ -118,7 +119,7 @@ def test_reward_and_success_semantics(single, double):
             reward, success = env.reward_and_success(jnp.asarray(q, jnp.float32))
             assert reward.dtype == success.dtype == jnp.float32
             assert (float(reward), float(success)) == expected
-            fidelity.cpu_set_state(cpu, q, np.zeros(env.mj_model.nv))
+            cube_reference.cpu_set_state(cpu, q, np.zeros(env.mj_model.nv))
             assert (cpu.unwrapped.compute_reward(), float(cpu.unwrapped._success)) == expected
 
 
@@ -163,8 +164,8 @@ def test_step_matches_cpu_env_and_uses_pre_timing(single, play):
         ours.append((np.asarray(state.obs), np.asarray(state.reward), np.asarray(state.done),
                      np.asarray(state.metrics["success"])))
     for i in range(4):
-        fidelity.cpu_set_state(cpu, starts_q[i], starts_v[i])
-        theirs = fidelity.cpu_rollout(cpu, actions[i])
+        cube_reference.cpu_set_state(cpu, starts_q[i], starts_v[i])
+        theirs = cube_reference.cpu_rollout(cpu, actions[i])
         for t in range(3):
             obs, reward, done, success = (x[i] for x in ours[t])
             assert reward == theirs["reward"][t] and done == theirs["terminated"][t] == success

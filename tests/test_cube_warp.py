@@ -75,12 +75,13 @@ def test_warp_physics_trains_online_and_evaluates():
     evaluation round run on Warp, with the world count `make_env` sizes for them."""
     import configs
     from mjx_o2o.agents import get_agent
+    from mjx_o2o.train.config import RunConfig
     from mjx_o2o.train.run import make_env
     from mjx_o2o.train.trainer import Trainer
 
-    config = configs.run_config(preset="test", env_name="cube-single", agent="fql", num_envs=2, eval_episodes=2,
-                                physics="warp", log_interval=4, offline_steps=0, online_steps=4, eval_interval=4,
-                                save_interval=4)
+    config = RunConfig.from_flags(preset="test", env_name="cube-single", agent="fql", num_envs=2, eval_episodes=2,
+                                  physics="warp", log_interval=4, offline_steps=0, online_steps=4, eval_interval=4,
+                                  save_interval=4)
     env = make_env(config, num_runs=1)
     assert env.impl == "warp" and env.warp_sizes["naconmax"] == 2 * 48
     rng = np.random.default_rng(0)

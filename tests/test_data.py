@@ -140,7 +140,7 @@ def test_from_arrays_refuses_overflow():
         replay.from_arrays({k: np.asarray(v) for k, v in _transitions(0, 8).items()}, capacity=4)
 
 
-def test_dataset_of_another_env_is_refused(tmp_path, pointmass):
+def test_dataset_of_another_env_is_rejected(tmp_path, pointmass):
     from mjx_o2o.data.datasets import load_for_env
 
     raw = _episodes(obs_dim=6)

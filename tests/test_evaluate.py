@@ -14,17 +14,18 @@ from mjx_o2o.agents import get_agent
 from mjx_o2o.checkpoint import Checkpointer
 from mjx_o2o.cli import app
 from mjx_o2o.data.datasets import DatasetError
-from mjx_o2o.evaluate import (RESULTS_FILE, EvalError, build_trainer, evaluate_ogbench, evaluate_run,
-                              load_agent_state, locate_run)
+from mjx_o2o.evaluate import RESULTS_FILE, evaluate_ogbench, evaluate_run
+from mjx_o2o.train.config import RunConfig
 from mjx_o2o.train.run import train
+from mjx_o2o.train.run_dirs import EvalError, build_trainer, load_agent_state, locate_run
 
 
 @pytest.fixture(scope="module")
 def pointmass_run(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("eval")
-    config = configs.run_config(preset="test", env_name="pointmass", agent="fql", offline_steps=500, online_steps=0,
-                                eval_interval=500, save_interval=500, exp_dir=str(tmp / "exp"),
-                                checkpoint_dir=str(tmp / "ckpt"), progress=False)
+    config = RunConfig.from_flags(preset="test", env_name="pointmass", agent="fql", offline_steps=500, online_steps=0,
+                                  eval_interval=500, save_interval=500, exp_dir=str(tmp / "exp"),
+                                  checkpoint_dir=str(tmp / "ckpt"), progress=False)
     return train(config)
 
 
@@ -57,9 +58,9 @@ def test_mjx_eval_reproduces_the_runs_final_eval_and_appends_rows(pointmass_run)
 def test_evaluates_without_the_dataset_wherever_its_size_is_known(tmp_path, monkeypatch):
     """A policy trained elsewhere evaluates without its (large) dataset: a retaining run's flags record the size
     that shapes its online buffer; a run without that record (made before it) still needs the dataset, and says so."""
-    config = configs.run_config(preset="test", env_name="pointmass", agent="fql", offline_steps=500, online_steps=500,
-                                offline_data=300, num_envs=2, eval_interval=1000, save_interval=1000,
-                                exp_dir=str(tmp_path / "exp"), checkpoint_dir=str(tmp_path / "ckpt"), progress=False)
+    config = RunConfig.from_flags(preset="test", env_name="pointmass", agent="fql", offline_steps=500, online_steps=500,
+                                  offline_data=300, num_envs=2, eval_interval=1000, save_interval=1000,
+                                  exp_dir=str(tmp_path / "exp"), checkpoint_dir=str(tmp_path / "ckpt"), progress=False)
     outputs = train(config)
     run_dir = outputs.run_dirs[0]
     final = _rows(run_dir / "eval.csv")[-1]

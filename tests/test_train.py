@@ -12,6 +12,8 @@ import pytest
 
 import configs
 from mjx_o2o.checkpoint import Checkpointer, CheckpointError
+from mjx_o2o.train.config import RunConfig
+from mjx_o2o.train.progress import RunReport
 from mjx_o2o.train.run import Run, train
 from mjx_o2o.train.trainer import RUN_AXIS
 
@@ -20,7 +22,7 @@ def _config(tmp_path, **given):
     values = dict(preset="test", env_name="pointmass", exp_dir=str(tmp_path / "exp"),
                   checkpoint_dir=str(tmp_path / "ckpt"), progress=False)
     values.update(given)
-    return configs.run_config(**values)
+    return RunConfig.from_flags(**values)
 
 
 def _eval_rows(run_dir):
@@ -238,7 +240,7 @@ def test_an_online_phase_from_another_runs_offline_phase_equals_the_whole_run(tm
     with pytest.raises(CheckpointError, match="no checkpoint at the end of its offline phase"):
         Run(_config(tmp_path, online_steps=1000, run_name="other", online_from=str(tmp_path / "nowhere"),
                     **offline))
-    assert not list((tmp_path / "exp").glob("*/*/other*"))  # refused before any directory was made
+    assert not list((tmp_path / "exp").glob("*/*/other*"))  # rejected before any directory was made
     with pytest.raises(ValueError, match="give --online-steps > 0"):
         _config(tmp_path, online_steps=0, online_from=str(shared.checkpoint_dir)).validate()
 
@@ -269,10 +271,31 @@ def test_existing_runs_are_never_overwritten(tmp_path, monkeypatch):
     first = Run(_config(tmp_path, **settings))
     second = Run(_config(tmp_path, **settings))
     assert first.run_dirs[0].name == "fql_seed0" and second.run_dirs[0].name == "fql-2_seed0"
-    # A --resume of a run that is not there is refused before the dataset is loaded (or generated for long).
+    # A --resume of a run that is not there is rejected before the dataset is loaded (or generated for long).
     monkeypatch.setattr("mjx_o2o.train.run.load_for_env", lambda *a, **k: pytest.fail("loaded the dataset"))
     with pytest.raises(CheckpointError, match="no run named 'other'"):
         Run(_config(tmp_path, run_name="other", resume=True, **settings))
+
+
+def test_the_default_report_writes_each_runs_rows_and_plots_a_finished_run(tmp_path):
+    """The progress callback's default: one row per run of each call's metrics (a chunk's to train.csv, an
+    evaluation's to eval.csv), "" where a run has no value, and the success plots once the run has finished."""
+    run_dirs = [tmp_path / "fql_seed0", tmp_path / "fql_seed1"]
+    for d in run_dirs:
+        d.mkdir()
+    report = RunReport(run_dirs, ["seed0", "seed1"], ["critic/loss"], truncate_after=None, start_step=0,
+                       total_steps=1000, bar=False, offline_steps=500, title="fql", summary_plot=tmp_path / "fql.png")
+    report(0, {"phase": "offline", "offline_step": 0, "online_step": 0, "wall_time": 1.0,
+               "eval/success_rate": np.array([0.0, 0.5], np.float32)})
+    report(500, {"phase": "online", "wall_time": 2.0, "steps_per_s": 250.0, "critic/loss": [1.5, 2.5],
+                 "online/episodes": [2.0, 0.0], "online/episode_success": [0.5, ""]})
+    report.close(finished=False)
+    assert not (run_dirs[0] / "success.png").exists()
+    report.close(finished=True)
+    train_rows = [list(csv.DictReader(open(d / "train.csv"))) for d in run_dirs]
+    assert [(r[0]["critic/loss"], r[0]["online/episode_success"]) for r in train_rows] == [("1.5", "0.5"), ("2.5", "")]
+    assert [_eval_rows(d)[0]["eval/success_rate"] for d in run_dirs] == ["0.0", "0.5"]
+    assert (run_dirs[1] / "success.png").exists() and (tmp_path / "fql.png").exists()
 
 
 def test_nan_stops_the_run_at_its_step(tmp_path):
@@ -289,7 +312,7 @@ def test_invalid_run_settings_name_the_flag(tmp_path):
     with pytest.raises(ValueError, match=r"--wsrl-steps \(1500\) exceeds --online-steps"):
         _config(tmp_path, wsrl_steps=1500, online_steps=1000).validate()
     with pytest.raises(ValueError, match=r"multiple of --num-envs \(256\): try --num-envs 250 or 500"):
-        configs.run_config(env_name="cube-double", num_envs=256).validate()
+        RunConfig.from_flags(env_name="cube-double", num_envs=256).validate()
     with pytest.raises(ValueError, match="Unknown agent 'td3'"):
         configs.agent_config("td3", "pointmass")
 
@@ -399,3 +422,17 @@ def test_train_speed_full_run_estimate_survives_a_call_cut_short(tmp_path, monke
     assert record["results"]["full_run_estimate"] == [
         {"num_envs": 256, "physics": "warp", "offline_s": 500.0, "online_s": 50.0, "eval_s": 105.0,
          "compile_s": 100.0, "total_s": 755.0}]
+
+
+def test_seed_steps_fractional_updates_and_success_modes_are_checked(tmp_path):
+    """The settings an online-only SAC run (the antsoccer experts) needs: `utd` x `num_envs` updates per
+    iteration (a whole number), uniform-random seed steps within the online phase, a known success mode."""
+    assert _config(tmp_path, num_envs=8, utd=0.25).updates_per_iteration == 2
+    with pytest.raises(ValueError, match=r"--utd x --num-envs \(0.3 x 8\) must be a whole number"):
+        _config(tmp_path, num_envs=8, utd=0.3).validate()
+    with pytest.raises(ValueError, match=r"--random-steps \(2000\) must lie in \[0, --online-steps \(1000\)\]"):
+        _config(tmp_path, online_steps=1000, random_steps=2000).validate()
+    with pytest.raises(ValueError, match="--random-steps and --wsrl-steps"):
+        _config(tmp_path, online_steps=1000, random_steps=100, wsrl_steps=500).validate()
+    with pytest.raises(ValueError, match="--eval-success must be one of final, any"):
+        _config(tmp_path, eval_success="last").validate()

@@ -1,4 +1,4 @@
-"""Rebuild the device payloads (`.whl/`, `.gpu_carry/...`) from PyPI wheels; see benchmarks/device.md.
+"""Rebuild the device payloads (`.whl/`, `.gpu_carry/...`) from PyPI wheels; see benchmarks/device/README.md.
 
     python benchmarks/device/build_payloads.py [--out ROOT] [--parts whl,warp,opt,scenes,ogbench_cpu]
 

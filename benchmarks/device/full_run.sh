@@ -3,24 +3,24 @@
 # physics) across 10-minute device calls: the first call generates the dataset and starts the run, each later call
 # (same warm machine) resumes it. The 1000 + 100 episodes run as one collector call. FQL (alpha 300) on cube-double
 # by default; AGENT, AGENT_FLAGS (that agent's own flags, e.g. "--expectile 0.9 --offline-data -1"), TASK_ENV
-# (cube-single-play-singletask-task2-v0, ...) and PHYSICS (jax: no Warp staging) pick other runs for issue #6.
-# BACKEND=ogbench-cpu (issue #4's other run) makes the dataset with OGBench's own oracle on the machine's cores
-# ($WORKERS, default 16) into /tmp/refdata, and names the run <agent>-<physics>-ogbench-data; carry
+# (cube-single-play-singletask-task2-v0, ...) and PHYSICS (jax: no Warp staging) pick other runs of the method table.
+# BACKEND=ogbench-cpu (the run on OGBench's oracle data) makes the dataset with OGBench's own oracle on the
+# machine's cores ($WORKERS, default 16) into /tmp/refdata, and names the run <agent>-<physics>-ogbench-data; carry
 # [".gpu_carry/warp/part2", ".gpu_carry/ogbench_cpu", ".gpu_carry/warp/opt", ".gpu_carry/scenes"] (no .whl:
 # ogbench_cpu_setup.sh's bundle holds the small wheels, the slim tar mujoco + mujoco-mjx).
-# VARIANT=<run name> (issue #6) trains only an online phase, `--online-from` this run's finished offline phase
-# (e.g. #4's run made with TRAIN_FLAGS="--online-steps 0", its pieces staged as for a resume); TRAIN_FLAGS then
+# VARIANT=<run name> (an O2O variant) trains only an online phase, `--online-from` this run's finished offline phase
+# (e.g. a run made with TRAIN_FLAGS="--online-steps 0", its pieces staged as for a resume); TRAIN_FLAGS then
 # holds the variant's own flags ("--offline-data -1 --replay-buffer-capacity 1100000"), and the variant's
 # checkpoint is what is packed while it is unfinished (a finished one's curves and scores suffice). A variant
 # without --offline-data / --offline-ratio in TRAIN_FLAGS (fql-wsrl, fql-online) makes no dataset (needs_dataset).
 # OGBENCH_EPISODES=<n> scores a finished run's final checkpoints in OGBench's own CPU env on the machine's cores
-# (`mjx-o2o eval --sim ogbench`, into each run dir's eval_ogbench.csv, home in exp-full.tgz); it needs ogbench,
+# (`mjx-o2o eval --sim ogbench`, into each run dir's eval_ogbench.csv, returned in exp-full.tgz); it needs ogbench,
 # so carry the BACKEND=ogbench-cpu set above.
 # Usage, from the repo root on the device:
 #   SEEDS=0 [AGENT=ifql AGENT_FLAGS=...] bash benchmarks/device/full_run.sh <seconds this call may take> [--resume]
 # Needs wheels + warp (benchmarks/device/setup.sh). Copies the run dirs with the logs and the manifest (one tar: $OUT
 # returns files at most two folders down) to $OUT, and the run itself in pieces (run_carry.sh), so a machine taken
-# back mid-call loses only that call: a fresh machine resumes from the pieces (benchmarks/device.md).
+# back mid-call loses only that call: a fresh machine resumes from the pieces (benchmarks/device/README.md).
 # A CPU dry run (warp-lang on PYTHONPATH; ~10 min, Warp's CPU backend steps ~10 envs/s): SETUP=/dev/null
 # NUM_ENVS=2 DATA_FLAGS="--num-episodes 4 --steps-per-episode 50" TRAIN_FLAGS="--preset test --offline-steps 500
 # --online-steps 500 --log-interval 500 --eval-interval 500 --save-interval 500 --eval-episodes 2".

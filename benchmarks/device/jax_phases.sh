@@ -1,7 +1,7 @@
 #!/bin/bash
-# One device call, JAX physics, no Warp (carry .whl and .gpu_carry/scenes; benchmarks/device.md): XLA's concurrent
-# CUDA-graph regions vs the default in the same call, then train_speed.py's cube-double pieces with the time left.
-# END=<seconds> (default 400) bounds the call. Results go to $OUT.
+# One device call, JAX physics, no Warp (carry .whl and .gpu_carry/scenes; benchmarks/device/README.md): XLA's
+# concurrent CUDA-graph regions vs the default in the same call, then train_speed.py's cube-double pieces with the
+# time left. END=<seconds> (default 400) bounds the call. Results go to $OUT.
 cd "$(dirname "$0")/../.."
 T0=$(date +%s)
 END=${END:-400}

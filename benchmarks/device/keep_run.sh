@@ -1,9 +1,9 @@
 #!/bin/bash
-# On the workstation, after a run's call (full_run.sh, navigate_run.sh): file the run's pieces that came back
+# On the local machine, after a run's call (full_run.sh, navigate_run.sh): file the run's pieces that came back
 # into carry folders of at most 4 pieces (60 MiB, under a call's 64 MiB carry), replacing the pieces of an
 # earlier call, but only once every piece of the pack is here (run.tar.NN-of-MM: pieces that did not fit the
 # call's return come with a `device/ship_rest.sh` call; name both calls' folders). A fresh machine then takes one
-# staging call per folder (benchmarks/device.md):
+# staging call per folder (benchmarks/device/README.md):
 #   bash benchmarks/device/keep_run.sh /work/.device/<n> [/work/.device/<n+1>]  ->  .gpu_carry/run/a, b, ...
 set -eu
 [ $# -ge 1 ] || { echo "usage: keep_run.sh <files_at folder> [<files_at folder> ...]"; exit 2; }

@@ -3,7 +3,7 @@
 #     levers_ab <fql_speed_levers.py --cases>      (appends to $OUT/fql-levers.jsonl)
 # The first process (default flags) dumps XLA's GEMM autotuning choices and the later ones load them: each process
 # autotunes afresh and may pick other kernels, so without the pin their parameter hashes could differ even
-# under equal flags (session 20's A/B). `default-again` repeats the first case pinned: its hash equal to the
+# under equal flags. `default-again` repeats the first case pinned: its hash equal to the
 # first one's shows the pin holds, and then concurrent-region's hash says whether the flag changes the numbers.
 levers_ab() {
   local label flags rem pin=/tmp/levers-autotune.pb

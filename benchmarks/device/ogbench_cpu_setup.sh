@@ -1,4 +1,4 @@
-# OGBench's own CPU data collection on the device (benchmarks/device.md). Source from the repo root:
+# OGBench's own CPU data collection on the device (benchmarks/device/README.md). Source from the repo root:
 #     [OGB_SLIM=<slim mujoco tar>] source benchmarks/device/ogbench_cpu_setup.sh
 # Unpacks mujoco + mujoco_mjx 3.17 (the slim tar $OGB_SLIM, default .gpu_carry/warp/opt/mujoco_mjx_slim.tar.xz),
 # then .gpu_carry/ogbench_cpu/site.tar.xz (ogbench, trimmed dm_control, gymnasium, lxml, typer, ...; its

@@ -1,9 +1,9 @@
 # Sourced by full_run.sh: a run that outlives its machine. A device machine can be taken back mid-call, and with
-# it the run's checkpoints (sessions 6 and 7). So each call sends the run home: `pack_run` writes the newest
+# it the run's checkpoints. So each call sends the run back: `pack_run` writes the newest
 # checkpoint step, the run dirs and the dataset's checksum as one tar in 15 MiB pieces named run.tar.NN-of-MM
 # ($OUT returns files of at most 16 MiB, 8 files and 64 MiB in all; pieces over that wait in $RPENDING for
 # `device/ship_rest.sh`, a short call), which `benchmarks/device/keep_run.sh` files into carry folders on the
-# workstation. On a fresh machine `stage_run` (a short call per carry folder) copies the carried pieces to
+# local machine. On a fresh machine `stage_run` (a short call per carry folder) copies the carried pieces to
 # /tmp/rstage, and `restore_run` unpacks them before the run resumes; the dataset is regenerated from its seed, and
 # `check_dataset` says whether it came out identical (Warp's contact solve may not be bit-deterministic).
 RSTAGE=${RSTAGE:-/tmp/rstage}

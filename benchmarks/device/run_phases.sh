@@ -1,7 +1,7 @@
 #!/bin/bash
-# Device call 2 of 2 (benchmarks/device.md): cube-double data generation throughput and the trainer's online
-# phase + evaluation on the Warp backend, then XLA's concurrent CUDA-graph regions A/B with the time left.
-# END=<seconds> (default 575) shortens the call. Results go to $OUT.
+# Device call 2 of 2, after the Warp staging call (benchmarks/device/README.md): cube-double data generation
+# throughput and the trainer's online phase + evaluation on the Warp backend, then XLA's concurrent CUDA-graph
+# regions A/B with the time left. END=<seconds> (default 575) shortens the call. Results go to $OUT.
 cd "$(dirname "$0")/../.."
 source benchmarks/device/setup.sh
 T0=$(date +%s)

@@ -1,5 +1,5 @@
 #!/bin/bash
-# Reference cube datasets with OGBench's own oracle in its CPU env, on the device's cores (benchmarks/device.md).
+# Reference cube datasets with OGBench's own oracle in its CPU env, on the device's cores (benchmarks/device/README.md).
 # From the repo root, after `source benchmarks/device/ogbench_cpu_setup.sh`:
 #     bash benchmarks/device/run_refdata.sh [DATASET ...]    (default: cube-single-play-v0 cube-double-play-v0)
 # Env: WORKERS (default 16), REFDATA (default /tmp/refdata), EXTRA (more `data generate` flags, e.g.
@@ -43,7 +43,7 @@ if os.environ.get("OUT"):
     shutil.copy(os.path.join(out_dir, f"{ds}.manifest.json"), os.environ["OUT"])
     json.dump(summary, open(os.path.join(os.environ["OUT"], f"{ds}.summary.json"), "w"), indent=1)
 PY
-  # The same seed must give the same episodes on any machine's C MuJoCo: check against the dev machine's hashes.
+  # The same seed must give the same episodes on any machine's C MuJoCo: check against the kept hashes.
   hashes=benchmarks/results/$ds-ogbench-cpu-hashes.json
   if [ -f "$hashes" ] && [ -z "$EXTRA" ]; then
     echo "episodes against $hashes: $(python3 benchmarks/episode_hashes.py "$REFDATA/$ds.npz" --compare "$hashes")"

@@ -1,7 +1,7 @@
 #!/bin/bash
-# Device call 2 of 2 (benchmarks/device.md), session 4's Warp speed sweep: the smoke test (check_warp.py), then
-# cube_speed.py --impl warp on cube-double; falls back to the JAX-physics sweep if the smoke test fails.
-# Also carry .gpu_carry/segments.npz (the drift reference).
+# Device call 2 of 2, after the Warp staging call (benchmarks/device/README.md), the Warp speed sweep: the smoke
+# test (check_warp.py), then cube_speed.py --impl warp on cube-double; falls back to the JAX-physics sweep if the
+# smoke test fails. Also carry .gpu_carry/segments.npz (the drift reference).
 cd "$(dirname "$0")/../.."
 source benchmarks/device/setup.sh
 nvidia-smi --query-gpu=name,driver_version,memory.total --format=csv

@@ -1,4 +1,4 @@
-# Sourced from the repo root on the device machine, after the warp staging call (benchmarks/device.md), or in a
+# Sourced from the repo root on the device machine, after the warp staging call (benchmarks/device/README.md), or in a
 # call without Warp (no .gpu_carry/warp/part2 carried: only the wheels and the environment):
 #     source benchmarks/device/setup.sh
 # Installs .whl's wheels into /tmp/site (where carried; else ogbench_cpu_setup.sh, sourced first, has filled it),

@@ -1,7 +1,7 @@
 #!/bin/bash
-# A short call right after a run's call, on the same warm machine: bring home the run's pieces that did not fit
+# A short call right after a run's call, on the same warm machine: bring back the run's pieces that did not fit
 # what that call returns (8 files, 64 MiB in all; a 2-seed FQL checkpoint packs to 82 MB). Then, on the
-# workstation: `bash benchmarks/device/keep_run.sh <files_at of the run's call> <files_at of this one>`.
+# local machine: `bash benchmarks/device/keep_run.sh <files_at of the run's call> <files_at of this one>`.
 # Usage, from the repo root on the device (no carry needed): bash benchmarks/device/ship_rest.sh
 set -u
 source benchmarks/device/run_carry.sh

@@ -4,7 +4,7 @@ The model is built in code from the `ogbench` package's own `ant.xml`, edited as
 it (arena walls, floor, goal marker, ball). OGBench's 28 wall boxes form one closed square, so they become 4
 boxes (`walls="boxes"`: their exact union, bit-identical trajectories in C MuJoCo) or, by default, 4 planes on
 the inner faces (`walls="planes"`: same reachable geometry, nothing gets over 2 m walls, but capsule–plane
-contacts differ slightly from capsule–box ones; see benchmarks/antsoccer.md). Either way the candidate contact
+contacts differ slightly from capsule–box ones; see docs/fidelity.md). Either way the candidate contact
 pairs drop from 419 to 83. Physics stays OGBench's: RK4, dt 0.02, 5 substeps per action (10 Hz), Newton with
 pyramidal cones; the solver's iteration caps are the speed knob (`AntSoccerEnv`). Importing this module
 installs `mjx_fixes.plane_capsule`, without which MJX's friction pyramids on the ant's legs differ from C's.

@@ -270,3 +270,13 @@ def make_task(name: str, **arena_kwargs) -> ArenaExpertTask:
     if name not in TASKS:
         raise ValueError(f"unknown expert task {name!r}; use one of {', '.join(TASKS)}.")
     return TASKS[name](**arena_kwargs)
+
+
+def make_walker(task_id: int = 1, **arena_kwargs) -> WalkerTask:
+    """Registry factory (`antsoccer-walker-expert`); kwargs go to the arena's AntSoccerEnv."""
+    return WalkerTask(**arena_kwargs)
+
+
+def make_dribbler(task_id: int = 1, **arena_kwargs) -> DribblerTask:
+    """Registry factory (`antsoccer-dribbler-expert`); kwargs go to the arena's AntSoccerEnv."""
+    return DribblerTask(**arena_kwargs)

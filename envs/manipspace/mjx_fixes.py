@@ -11,7 +11,7 @@ sqrt gives NaN, the zone masks multiply it by zero and keep it (0 * NaN = NaN), 
 and the solve stops at its warm start with a gradient far from zero (or takes the NaN end's step).
 C MuJoCo's line search (`CGeval`, engine_solver.c) takes the root only where Tsqr > 0 and treats Tsqr <= 0 as
 no tangential force. In cube-double the second cube resting on the floor supplies such contacts at every
-physics step of a grasp, so grasps failed there (benchmarks/cube_data.md, "cube-double grasps"). Clamping Tsqr at
+physics step of a grasp, so grasps failed there (docs/fidelity.md, the cube-double grasp fix). Clamping Tsqr at
 zero gives C's semantics; nothing changes where Tsqr > 0.
 
 **Actuator damping at the force limit.** `implicitfast` puts the velocity derivative of the actuator forces
@@ -20,7 +20,7 @@ skips an actuator whose force sits at its `forcerange` bound: that force no long
 mujoco-mjx 3.17's `derivative.deriv_smooth_vel` adds every actuator's term. The cube scenes' gripper servo
 (force range ±5 N at kv 10) saturates whenever it closes, and the arm servos (±150 / ±28 N) do in fast moves.
 There, MJX damps the joints that C leaves free and the fingers close on a cube ~6 mm higher; in one paired
-cube-single oracle episode the cube rotated out of the grasp in MJX only (benchmarks/cube.md). Zeroing the
+cube-single oracle episode the cube rotated out of the grasp in MJX only (docs/fidelity.md). Zeroing the
 term of saturated actuators gives C's semantics.
 """
 

@@ -4,7 +4,7 @@ Two models come out of one build:
 - `reference`: the scene exactly as OGBench compiles it (same XML, options and post-compilation arm gains); the
   CPU reference our tests compare against when the `ogbench` env itself is not wanted.
 - `mjx_ready`: the same bodies, joints, actuators, tendon, equalities, inertias and options, with collision
-  geometry MJX can run fast. The changes and why (each is listed with its measured size in benchmarks/cube.md):
+  geometry MJX can run fast. The changes and why (each is listed with its measured size in docs/fidelity.md):
   * Of the gripper, only the four pad boxes collide (with cubes, the floor and the other finger's pads); its ten
     collision meshes collide with nothing. MJX mesh colliders are slow to compile and run, and a contact census
     in the CPU env shows the pads carry the grasps (OGBench's oracle, 2122 steps: pads only; random actions,

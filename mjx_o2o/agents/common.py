@@ -4,8 +4,8 @@ The agent protocol (one module per algorithm):
     init(rng, obs_size, action_size, config) -> AgentState
     update(agent_state, batch, rng) -> (agent_state, metrics)
     act(agent_state, obs, rng, deterministic) -> actions in [-1, 1]
-Each module also defines its frozen `Config` dataclass, a `BaseConfig` with the agent's own fields added (values
-come from configs/shared.py and configs/<agent>.py), and lists in
+Each module also defines its frozen `Config` dataclass, a `BaseConfig` with the agent's own fields and defaults
+added (configs/<agent>.py holds only the per-task values that differ from them), and lists in
 `Config.sweepable` the float hyper-parameters that live in `AgentState.hparams` as arrays, so one jitted program
 can `vmap` over them (a hyper-parameter sweep) as it does over seeds.
 """
@@ -25,15 +25,17 @@ from mjx_o2o.agents.networks import polyak
 
 @dataclasses.dataclass(frozen=True)
 class BaseConfig:
-    """The hyper-parameters every agent has, read by the shared code here and by the trainer."""
+    """The hyper-parameters every agent has, read by the shared code here and by the trainer. The defaults, the
+    course's optimiser, batch, discount and target rate with two critics and layer-normed actors, serve every
+    agent; each agent's Config sets its own network widths."""
 
     hidden_dims: tuple[int, ...]
-    lr: float
-    batch_size: int
-    discount: float
-    tau: float  # polyak rate of the target networks
-    num_critics: int
-    actor_layer_norm: bool
+    lr: float = 3e-4
+    batch_size: int = 256
+    discount: float = 0.99
+    tau: float = 0.005  # polyak rate of the target networks
+    num_critics: int = 2
+    actor_layer_norm: bool = True
     sweepable: ClassVar[tuple[str, ...]] = ()
 
 
@@ -50,7 +52,7 @@ class AgentState:
 
 def make_optimizer(learning_rate: float) -> optax.GradientTransformation:
     """Adam on all parameters raveled into one vector: one fused update instead of one per parameter array,
-    the same arithmetic elementwise (1.22x the FQL updates/s of per-array Adam on an H100, benchmarks/speed.md)."""
+    the same arithmetic elementwise (1.22x the FQL updates/s of per-array Adam on an H100, docs/performance.md)."""
     return optax.flatten(optax.adam(learning_rate))
 
 
@@ -100,7 +102,7 @@ def td_target(batch: dict, discount: float, next_value: jax.Array) -> jax.Array:
 
 
 def ensemble_td_loss(qs: jax.Array, target_q: jax.Array) -> jax.Array:
-    """Σ_i E[(Q_i − y)²] over the critic ensemble (axis 0), the seed's critic loss."""
+    """Σ_i E[(Q_i − y)²] over the critic ensemble (axis 0): the critic loss of the FQL paper's agents."""
     return jnp.sum(jnp.mean((qs - target_q) ** 2, axis=-1))
 
 

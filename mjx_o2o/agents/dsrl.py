@@ -1,14 +1,15 @@
-"""DSRL as in QAM (seed §4.4): RL in the noise space of a BC flow that is itself trained.
+"""DSRL: Wagenmaker et al. 2025, "Steering Your Diffusion Policy with Latent Space Reinforcement Learning".
 
+As the QAM code (Li and Levine 2026) implements it: RL in the noise space of a BC flow that is itself trained.
 Networks: an action critic Q (ensemble), a latent critic Q^z(s, w) over flow noise w, a flow-matching BC policy
 with an EMA target π̄^BC (rate `tau`), and a tanh-Gaussian latent policy π^z(s) with a learned entropy
 coefficient. The latent policy's output z ∈ [−1, 1]^|A| is scaled by σ_z = `noise_scale` before it reaches
-the flow, as in the seed's equations and QAM's code: w = σ_z·z and a = π̄^BC(s, w).
+the flow, as in the course's final-project handout and QAM's code: w = σ_z·z and a = π̄^BC(s, w).
 - Q: y = r + γ·mask·mean_j Q̄_j(s', π̄^BC(s', σ_z z')), z' ~ π^z(s').
 - Q^z: regressed on w ~ N(0, I) to mean_j Q_j(s, π̄^BC(s, w)), so Q^z(s, w) ≈ Q(s, flow(s, w)) on the flow's
   own noise distribution, and π^z is judged at the same input w = σ_z z it feeds the flow.
-- π^z: SAC primal min E[β log π^z − mean_i Q^z_i(s, σ_z z)] (reparameterised); dual on β toward the target entropy
-  −`target_entropy_scale`·|A|.
+- π^z: SAC primal min E[β log π^z − mean_i Q^z_i(s, σ_z z)] (reparameterised); dual on β toward the target
+  entropy −`target_entropy_scale`·|A|.
 Actions (acting and backups) come from the target flow π̄^BC, as QAM does.
 """
 
@@ -28,10 +29,11 @@ from mjx_o2o.agents.networks import (Ensemble, TanhGaussian, VectorField, euler_
 
 @dataclasses.dataclass(frozen=True)
 class Config(BaseConfig):
-    noise_scale: float  # σ_z: latent action z ∈ [−1, 1]^|A| enters the flow as σ_z·z
-    flow_steps: int
-    target_entropy_scale: float  # target entropy = −scale·|A|: 0.5 as QAM's code; the seed's text says 1.0
-    init_entropy_coef: float
+    hidden_dims: tuple[int, ...] = (512, 512, 512, 512)
+    noise_scale: float = 1.0  # σ_z: latent action z ∈ [−1, 1]^|A| enters the flow as σ_z·z; QAM's on cube-double
+    flow_steps: int = 10
+    target_entropy_scale: float = 0.5  # target entropy = −scale·|A|: 0.5 as QAM's code; the course's text says 1.0
+    init_entropy_coef: float = 1.0
     sweepable: ClassVar[tuple[str, ...]] = ("noise_scale",)
 
 

@@ -1,4 +1,4 @@
-"""Flow Q-learning (Park et al., 2025; seed §3 eq. 5-9).
+"""Flow Q-learning: Park, Li, Levine 2025, "Flow Q-Learning" (its eq. 5-9).
 
 A flow-matching BC policy v(s, x, t) models the data; a one-step policy π_ω(s, z) is distilled from its 10-step
 Euler flow while maximising Q, so Q maximisation never backpropagates through the flow. The critic backs up
@@ -20,10 +20,11 @@ from mjx_o2o.agents.networks import Ensemble, VectorField, euler_flow, flow_matc
 
 @dataclasses.dataclass(frozen=True)
 class Config(BaseConfig):
-    alpha: float  # distillation weight
-    flow_steps: int
-    q_agg: str
-    normalize_q_loss: bool  # scale the Q term by 1 / mean|Q| (stop-gradient), as the FQL reference's option
+    hidden_dims: tuple[int, ...] = (512, 512, 512, 512)  # the FQL reference's nets
+    alpha: float = 300.0  # distillation weight: the FQL paper's on cube
+    flow_steps: int = 10  # Euler steps of the BC flow
+    q_agg: str = "mean"
+    normalize_q_loss: bool = False  # scale the Q term by 1 / mean|Q| (stop-gradient), as the FQL reference's option
     sweepable: ClassVar[tuple[str, ...]] = ("alpha",)
 
 

@@ -1,10 +1,11 @@
-"""IFQL: IQL's critic and value with a flow BC actor, acting by best-of-N rejection sampling (seed §4.3 eq. 10-15).
+"""IFQL, the FQL paper's IFQL baseline (Park, Li, Levine 2025, "Flow Q-Learning"): flow IQL, rejection sampling.
 
 Q_i(s, a) regresses to r + γ·mask·V(s'); V(s) is the `expectile` of min_i Q̄_i(s, a) over data actions (target
 Qs), so no policy action ever enters a backup. The actor is plain flow-matching BC (no one-step policy); acting
-draws `num_samples` candidates from its 10-step Euler flow and keeps the one with the largest min_i Q_i. The seed
-applies rejection sampling at test time; we use it for every action (evaluation and online collection), since
-the unfiltered BC flow is not the policy the critic describes.
+draws `num_samples` candidates from its 10-step Euler flow and keeps the one with the largest min_i Q_i. The
+course's final-project handout ("Offline-to-Online Reinforcement Learning") applies rejection sampling at test
+time; we use it for every action (evaluation and online collection), since the unfiltered BC flow is not the
+policy the critic describes.
 """
 
 from __future__ import annotations
@@ -22,9 +23,10 @@ from mjx_o2o.agents.networks import MLP, Ensemble, VectorField, euler_flow, flow
 
 @dataclasses.dataclass(frozen=True)
 class Config(BaseConfig):
-    expectile: float  # τ of the expectile loss on V, in [0.5, 1)
-    num_samples: int  # N candidates of best-of-N sampling
-    flow_steps: int
+    hidden_dims: tuple[int, ...] = (512, 512, 512, 512)  # the FQL reference's nets
+    expectile: float = 0.9  # τ of the expectile loss on V, in [0.5, 1); from the course's grid {0.85, 0.9, 0.95}
+    num_samples: int = 32  # N candidates of best-of-N sampling: the FQL paper's IFQL on cube
+    flow_steps: int = 10
     sweepable: ClassVar[tuple[str, ...]] = ("expectile",)
 
 

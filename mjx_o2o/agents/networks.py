@@ -12,7 +12,7 @@ LOG_STD_MIN, LOG_STD_MAX = -5.0, 2.0
 
 
 class MLP(nn.Module):
-    """Dense → LayerNorm → activation per hidden layer (the seed's §2 placement), linear output layer."""
+    """Dense → LayerNorm → activation per hidden layer (as the FQL reference code places it), linear output layer."""
 
     hidden_dims: Sequence[int]
     output_dim: int

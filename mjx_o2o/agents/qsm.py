@@ -1,15 +1,17 @@
-"""Q-score matching with a DDPM loss, as QAM's QSM baseline (seed §4.5).
+"""QSM: Psenka et al. 2024, "Learning a Diffusion Model Policy from Rewards via Q-Score Matching".
 
-The policy is a T-step DDPM ε-network ε(s, ã_t, t) with ã_t = √ᾱ_t a + √(1 − ᾱ_t) z. Its loss is
+Q-score matching with a DDPM loss, as QAM's QSM baseline (Li and Levine 2026). The policy is a T-step DDPM
+ε-network ε(s, ã_t, t) with ã_t = √ᾱ_t a + √(1 − ᾱ_t) z. Its loss is
     mean‖ε(s, ã_t, t) − (−η ∇_a Q̄(s, ã_t))‖² + α·mean‖ε(s, ã_t, t) − z‖²   (means over action dimensions).
-Sign: ε predicts the noise, i.e. ε ≈ −√(1 − ᾱ_t)·∇ log p_t, and the sampler *subtracts* ε, so aligning the score
-with +η∇Q means regressing ε on −η∇Q. The seed prints `ε − η∇Q`; with its own sampler that would descend Q, so
-we follow QAM's code (`−inv_temp · q_grad`). ∇_a Q̄ is the gradient of the *mean* of the target critic ensemble,
-taken at the noisy action ã_t (QAM: score matching needs the field at the point the network sees;
-`q_grad_at = "data"` takes it at the data action a instead, as the seed's text reads).
-The critic backs up min_i Q̄_i(s', a') with a' from the DDPM sampler (seed Algorithm 2). The noise schedule is
-the cosine schedule of Nichol & Dhariwal with s = 0.008 over T = `diffusion_steps` steps (the seed prints
-s = 0.08 and T = 1; the paper's s is 0.008 and t/T runs over the diffusion steps), or QAM's default 'vp'.
+Sign: ε predicts the noise, i.e. ε ≈ −√(1 − ᾱ_t)·∇ log p_t, and the sampler *subtracts* ε, so aligning the
+score with +η∇Q means regressing ε on −η∇Q. The course's final-project handout ("Offline-to-Online
+Reinforcement Learning") prints `ε − η∇Q`; with its own sampler that would descend Q, so we follow QAM's code
+(`−inv_temp · q_grad`). ∇_a Q̄ is the gradient of the *mean* of the target critic ensemble, taken at the noisy
+action ã_t (QAM: score matching needs the field at the point the network sees; `q_grad_at = "data"` takes it at
+the data action a instead, as the handout's text reads). The critic backs up min_i Q̄_i(s', a') with a' from the
+DDPM sampler (the handout's Algorithm 2). The noise schedule is the cosine schedule of Nichol & Dhariwal with
+s = 0.008 over T = `diffusion_steps` steps (the handout prints s = 0.08 and T = 1; the paper's s is 0.008 and
+t/T runs over the diffusion steps), or QAM's default 'vp'.
 """
 
 from __future__ import annotations
@@ -31,13 +33,14 @@ MAX_BETA = 0.999
 
 @dataclasses.dataclass(frozen=True)
 class Config(BaseConfig):
-    inv_temp: float  # η: the score is matched to η∇_a Q
-    alpha: float  # weight of the plain DDPM (BC) loss
-    diffusion_steps: int  # T
-    beta_schedule: str  # 'cosine' (the seed's) or 'vp' (QAM's default)
-    q_grad_at: str  # 'noisy' (∇Q at ã_t, QAM) or 'data' (∇Q at a)
-    clip_sampler: bool  # clip each intermediate x_t to [−1, 1] while sampling
-    q_agg: str  # critic backup over target Qs: 'min' as the seed
+    hidden_dims: tuple[int, ...] = (512, 512, 512, 512)
+    inv_temp: float = 1.0  # η: the score is matched to η∇_a Q; QAM's on cube-double
+    alpha: float = 10.0  # weight of the plain DDPM (BC) loss; QAM's on cube-double
+    diffusion_steps: int = 10  # T
+    beta_schedule: str = "cosine"  # 'cosine' (the course's) or 'vp' (QAM's default)
+    q_grad_at: str = "noisy"  # 'noisy' (∇Q at ã_t, QAM) or 'data' (∇Q at a)
+    clip_sampler: bool = True  # clip each intermediate x_t to [−1, 1] while sampling
+    q_agg: str = "min"  # critic backup over target Qs: 'min' as the course's
     sweepable: ClassVar[tuple[str, ...]] = ("inv_temp", "alpha")
 
 

@@ -1,8 +1,8 @@
-"""SAC+BC (seed §3 eq. 1-4): SAC with a behaviour-cloning term and no entropy in the backup.
+"""SAC+BC, the FQL paper's SAC+BC baseline (Park, Li, Levine 2025, "Flow Q-Learning").
 
-The critic backs up the *mean* of the two target Qs at a' ~ π(s'); the actor maximises the mean Q, stays near
-the data action through α‖a − a^π‖²/|A|, and keeps entropy through a learned coefficient β tuned by dual
-descent toward the target entropy −|A|/2.
+SAC with a behaviour-cloning term and no entropy in the backup. The critic backs up the *mean* of the two target
+Qs at a' ~ π(s'); the actor maximises the mean Q, stays near the data action through α‖a − a^π‖²/|A|, and keeps
+entropy through a learned coefficient β tuned by dual descent toward the target entropy −|A|/2.
 """
 
 from __future__ import annotations
@@ -20,10 +20,11 @@ from mjx_o2o.agents.networks import Ensemble, TanhGaussian, tanh_gaussian_sample
 
 @dataclasses.dataclass(frozen=True)
 class Config(BaseConfig):
-    alpha: float  # BC weight
-    q_agg: str
-    target_entropy_scale: float  # target entropy = −scale·|A|
-    init_entropy_coef: float
+    hidden_dims: tuple[int, ...] = (256, 256, 256, 256)  # the course's nets
+    alpha: float = 100.0  # BC weight, from the course's grid {30, 100, 300, 1000}
+    q_agg: str = "mean"
+    target_entropy_scale: float = 0.5  # target entropy = −scale·|A|
+    init_entropy_coef: float = 1.0
     sweepable: ClassVar[tuple[str, ...]] = ("alpha",)
 
 

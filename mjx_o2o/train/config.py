@@ -1,45 +1,94 @@
-"""The run's own settings (everything that is not an agent hyper-parameter), with the course's defaults."""
+"""The run's own settings (everything that is not an agent hyper-parameter), with the course's defaults.
+
+Each field also carries its command-line flags (the first one leads; the others are aliases, the course's
+spelling among them) and its help line: `mjx-o2o train` builds its options from these fields."""
 
 from __future__ import annotations
 
 import dataclasses
 
-from envs.registry import PHYSICS
+from mjx_o2o.agents import AGENTS
+
+# configs and envs are imported where they are used, not here: the CLI reads these fields to build its flags, and
+# `mjx-o2o --help` should not wait for MJX to load.
+
+
+def setting(default, *flags: str, help: str = ""):
+    """A RunConfig field with the flags that set it and the help line they show."""
+    return dataclasses.field(default=default, metadata={"flags": flags, "help": help})
 
 
 @dataclasses.dataclass(frozen=True)
 class RunConfig:
-    env_name: str = "cube-single-play-singletask-task1-v0"
-    agent: str = "fql"
-    seeds: tuple[int, ...] = (0,)
-    run_group: str = "default"
-    run_name: str | None = None  # default: "<agent>"
-    offline_steps: int = 500_000
-    online_steps: int = 100_000  # env transitions, summed over the parallel envs
-    log_interval: int = 5_000
-    eval_interval: int = 100_000
-    eval_episodes: int = 25
-    eval_deterministic: bool = False  # FQL/OGBench evaluate with sampled actions
-    save_interval: int = 100_000
-    num_envs: int = 1
-    utd: int = 1  # gradient updates per env transition in the online phase
-    scan_unroll: int = 4  # unroll of the scanned update loops: 1.3x the updates/s of 1 on an H100 (speed.md)
-    physics: str = "jax"  # MJX's backend: "jax", or "warp" (MuJoCo Warp; cube envs; ~25x the env-steps/s on a GPU)
-    buffer_capacity: int = 1_000_000
-    offline_data: int = 0  # offline transitions copied into the online buffer (-1: all)
-    offline_ratio: float = 0.0  # fraction of each online batch drawn from the offline data (RLPD-style)
-    wsrl_steps: int = 0  # online steps collected with the offline policy before any update (WSRL)
-    dataset_path: str | None = None
-    exp_dir: str = "exp"
-    checkpoint_dir: str = "checkpoints"
-    preset: str | None = None
-    resume: bool = False
-    progress: bool = True
-    time_limit_s: float | None = None  # checkpoint and stop before a chunk (+ eval) would pass this wall time
-    online_from: str | None = None  # checkpoint dir of a run whose offline phase this one's online phase goes on from
+    env_name: str = setting("cube-single-play-singletask-task1-v0", "--env", "--env_name", "--env-name",
+                            help="an OGBench env name, or cube-single, cube-double, antsoccer-arena, pointmass "
+                                 "(task 1; <family>-task<N> for another)")
+    agent: str = setting("fql", "--agent", "--base_config", "--base-config", help=", ".join(AGENTS))
+    seeds: tuple[int, ...] = setting((0,), "--seeds", help="comma-separated; run as one vmapped program")
+    run_group: str = setting("default", "--run-group", "--run_group", help="outputs go to exp/<run-group>/<env>/")
+    run_name: str | None = setting(None, "--run-name", "--run_name",
+                                   help="default: the agent's name; an existing run gets a new name unless --resume")
+    offline_steps: int = setting(500_000, "--offline-steps", "--offline_training_steps",
+                                 help="offline gradient steps")
+    online_steps: int = setting(100_000, "--online-steps", "--online_training_steps",
+                                help="online env transitions, summed over the parallel envs")
+    log_interval: int = setting(5_000, "--log-interval", "--log_interval",
+                                help="steps per jitted chunk and per train.csv row")
+    eval_interval: int = setting(100_000, "--eval-interval", "--eval_interval",
+                                 help="plus step 0 and the end of each phase")
+    eval_episodes: int = setting(25, "--eval-episodes", "--num_eval_trajectories",
+                                 help="episodes per evaluation, run in parallel")
+    eval_deterministic: bool = setting(False, "--eval-deterministic/--eval-stochastic",
+                                       help="evaluate with the mean action, or sampled ones as FQL and OGBench do")
+    eval_success: str = setting("final", "--eval-success",
+                                help="an episode's success: its final step's (final, OGBench's) or any step's (any)")
+    save_interval: int = setting(100_000, "--save-interval", "--save_interval",
+                                 help="steps between checkpoints (also at the phase change and the end)")
+    num_envs: int = setting(1, "--num-envs", "--num_envs", help="parallel envs of the online phase")
+    utd: float = setting(1, "--utd", help="gradient updates per online env transition (utd x --num-envs whole)")
+    random_steps: int = setting(0, "--random-steps",
+                                help="online steps with uniform-random actions and no updates first (SAC's seed steps)")
+    # 1.3x the updates/s of an unroll of 1 on an H100 (docs/performance.md)
+    scan_unroll: int = setting(4, "--scan-unroll", help="unroll of the scanned update loops (speed)")
+    physics: str = setting("jax", "--physics", help='MJX backend: jax, or warp (MuJoCo Warp, cube envs, needs '
+                                                    '`pip install "mujoco-mjx[warp]"`; ~25x the env-steps/s on a GPU)')
+    buffer_capacity: int = setting(1_000_000, "--replay-buffer-capacity", "--replay_buffer_capacity",
+                                   help="online buffer capacity")
+    offline_data: int = setting(0, "--offline-data", "--offline_data",
+                                help="offline transitions copied into the online buffer (-1: all)")
+    offline_ratio: float = setting(0.0, "--offline-ratio", "--offline_ratio",
+                                   help="fraction of each online batch drawn from the offline data (RLPD)")
+    wsrl_steps: int = setting(0, "--wsrl-steps", "--wsrl_steps",
+                              help="online steps collected with the offline policy before any update (WSRL)")
+    dataset_path: str | None = setting(None, "--dataset-path", "--dataset_path",
+                                       help="the offline dataset's .npz (default: the env's, generated if missing)")
+    exp_dir: str = setting("exp", "--exp-dir", help="root of the run directories (logs, plots)")
+    checkpoint_dir: str = setting("checkpoints", "--checkpoint-dir", help="root of the checkpoint directories")
+    preset: str | None = setting(None, "--preset", help="'test': CPU-scale nets and phases")
+    resume: bool = setting(False, "--resume", help="continue the run named --run-name from its checkpoint")
+    progress: bool = setting(True, "--progress/--no-progress", help="a progress bar on the terminal")
+    time_limit_s: float | None = setting(None, "--time-limit-s",
+                                         help="checkpoint and stop before the chunk (and evaluation) that would "
+                                              "pass this wall time (then --resume)")
+    online_from: str | None = setting(None, "--online-from",
+                                      help="start the online phase from another run's finished offline phase (its "
+                                           "checkpoint dir), same flags for that phase; its logs are copied: O2O "
+                                           "variants share one offline run")
+
+    @classmethod
+    def from_flags(cls, preset: str | None = None, **given) -> RunConfig:
+        """A RunConfig from the values a user gave (None: not given); a preset fills in only the ones not given."""
+        import configs
+
+        values = dict(configs.preset_module(preset).RUN_OVERRIDES) if preset is not None else {}
+        values.update({k: v for k, v in given.items() if v is not None})
+        return cls(preset=preset, **values)
 
     def validate(self) -> None:
         """Static shapes need the phases to split into whole log chunks; say which flag to change."""
+        from envs.registry import PHYSICS
+        from mjx_o2o.rollout import SUCCESS_MODES
+
         checks = [
             (self.log_interval > 0, "--log-interval must be positive"),
             (self.offline_steps % self.log_interval == 0, "--offline-steps must be a multiple of --log-interval"),
@@ -58,6 +107,15 @@ class RunConfig:
             (self.scan_unroll >= 1, "--scan-unroll must be at least 1"),
             (self.time_limit_s is None or self.time_limit_s > 0, "--time-limit-s must be positive"),
             (self.physics in PHYSICS, f"--physics must be one of {', '.join(PHYSICS)}, not {self.physics!r}"),
+            (self.updates_per_iteration >= 1 and abs(self.utd * self.num_envs - self.updates_per_iteration) < 1e-9,
+             f"--utd x --num-envs ({self.utd:g} x {self.num_envs}) must be a whole number >= 1 (the updates per "
+             "step of all envs)"),
+            (0 <= self.random_steps <= self.online_steps,
+             f"--random-steps ({self.random_steps}) must lie in [0, --online-steps ({self.online_steps})]"),
+            (not (self.random_steps and self.wsrl_steps),
+             "--random-steps and --wsrl-steps both fill the buffer before the first update: give one of them"),
+            (self.eval_success in SUCCESS_MODES,
+             f"--eval-success must be one of {', '.join(SUCCESS_MODES)}, not {self.eval_success!r}"),
             (self.online_from is None or self.online_steps > 0,
              "--online-from starts the online phase from another run's offline one: give --online-steps > 0"),
         ]
@@ -73,6 +131,11 @@ class RunConfig:
         return (f"--log-interval ({self.log_interval}) must be a multiple of --num-envs ({self.num_envs}): "
                 f"try --num-envs {' or '.join(map(str, below + above))}, or a --log-interval that --num-envs "
                 "divides and that divides the phase lengths")
+
+    @property
+    def updates_per_iteration(self) -> int:
+        """Gradient updates per online iteration (one step of every env)."""
+        return round(self.utd * self.num_envs)
 
     @property
     def name(self) -> str:

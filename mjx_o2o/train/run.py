@@ -12,7 +12,6 @@ from pathlib import Path
 
 import jax
 import numpy as np
-from tqdm.auto import tqdm
 
 import configs
 import envs
@@ -20,9 +19,11 @@ from mjx_o2o import __version__, distributed
 from mjx_o2o.agents import get_agent
 from mjx_o2o.checkpoint import Checkpointer, CheckpointError
 from mjx_o2o.data.datasets import load_for_env, stand_in_dataset
-from mjx_o2o.logging import CsvLog, write_json
-from mjx_o2o.plots import plot_success
+from mjx_o2o.logging import read_rows, write_json
 from mjx_o2o.train.config import RunConfig
+from mjx_o2o.train.progress import Progress, RunReport, run_rows
+from mjx_o2o.train.run_dirs import (EvalError, RunRef, build_trainer, checkpoint_meta, checkpoint_steps, eval_key,
+                                    locate_run, make_env)
 from mjx_o2o.train.trainer import RunState, Trainer
 
 # Not settings of the run: how this session drives it, and the name that picks its directory (a run started
@@ -33,13 +34,6 @@ RESUME_IGNORED = ("resume", "progress", "time_limit_s", "run_name", "online_from
 OFFLINE_PHASE_SETTINGS = ("env_name", "agent", "offline_steps", "log_interval", "scan_unroll")
 
 
-def make_env(config: RunConfig, num_runs: int):
-    """The run's env on its physics backend; Warp's worlds cover every batch the program steps at once (all runs'
-    training envs, or all runs' evaluation episodes)."""
-    worlds = num_runs * max(config.num_envs, config.eval_episodes)
-    return envs.make(config.env_name, **envs.physics_options(config.env_name, config.physics, worlds))
-
-
 @dataclasses.dataclass
 class RunOutputs:
     run_dirs: list[Path]
@@ -48,8 +42,52 @@ class RunOutputs:
     timing: dict
 
 
+@dataclasses.dataclass
+class Timing:
+    """Where the run's wall clock went, summed over all its sessions: stored with every checkpoint (a resumed run
+    goes on from those sums) and written to each run dir's timing.json."""
+
+    compile_s: float = 0.0
+    offline_s: float = 0.0
+    online_s: float = 0.0
+    eval_s: float = 0.0
+    checkpoint_s: float = 0.0
+    host_s: float = 0.0
+    total_s: float = 0.0
+    sessions: int = 0
+    devices: int | None = None
+    sharded_axis: str | None = None
+
+
+class SessionClock:
+    """This session's wall clock on top of the sessions before it. Host time is the part of it no measured part
+    (compiles, chunks, evaluations, checkpoints) took; the last chunk's and evaluation's durations pace the time
+    limit."""
+
+    MEASURED = ("compile_s", "offline_s", "online_s", "eval_s", "checkpoint_s")
+
+    def __init__(self, timing: Timing):
+        self.timing, self.before = timing, dataclasses.replace(timing)
+        self.start = time.perf_counter()
+        self.last_chunk_s = self.last_eval_s = 0.0
+
+    def elapsed(self) -> float:
+        return time.perf_counter() - self.start
+
+    def add(self, part: str, seconds: float) -> None:
+        setattr(self.timing, part, getattr(self.timing, part) + seconds)
+
+    def close(self) -> dict:
+        """The timing with its total and host time brought up to now."""
+        elapsed, now, before = self.elapsed(), self.timing, self.before
+        now.total_s = before.total_s + elapsed
+        now.host_s = before.host_s + elapsed - sum(getattr(now, k) - getattr(before, k) for k in self.MEASURED)
+        return dataclasses.asdict(now)
+
+
 class Run:
-    """Host driver: owns the output directories, the logs, the checkpointer and the progress bar."""
+    """Host driver: owns the output directories, the checkpointer and the session's clock; its progress report
+    (`open_progress`) writes the logs, the progress bar and the plots."""
 
     def __init__(self, config: RunConfig, agent_overrides: dict | None = None,
                  sweep: dict[str, list[float]] | None = None):
@@ -59,7 +97,7 @@ class Run:
         self.config = dataclasses.replace(config, env_name=self.env_name)
         self.agent_config = configs.agent_config(config.agent, self.env_name, config.preset, agent_overrides)
         self._plan_runs(sweep or {})
-        self._choose_dirs()  # before the dataset: a wrong --resume name is refused before a long load or generation
+        self._choose_dirs()  # before the dataset: a wrong --resume name is rejected before a long load or generation
         self.env = make_env(self.config, len(self.run_seeds))
         if self.reads_offline_data:
             dataset, self.dataset_path = load_for_env(self.env_name, self.env, self.config.dataset_path,
@@ -145,9 +183,7 @@ class Run:
 
     def _check_offline_source(self, checkpoint_dir: Path) -> None:
         """--online-from: that run has a checkpoint at the end of its offline phase, made with this run's settings
-        for that phase; refused before any directory is made."""
-        from mjx_o2o.evaluate import checkpoint_meta, checkpoint_steps
-
+        for that phase; rejected before any directory is made."""
         cfg = self.config
         steps = checkpoint_steps(checkpoint_dir) if checkpoint_dir.is_dir() else []
         if cfg.offline_steps not in steps:
@@ -168,8 +204,6 @@ class Run:
         """`states` with the agent, rng and offline step of another run's finished offline phase, and that run's
         logs up to there: the result of one run done whole, while O2O variants (retained data, WSRL, ...) share
         one offline phase."""
-        from mjx_o2o.evaluate import EvalError, RunRef, build_trainer, locate_run
-
         ref = RunRef(None, checkpoint_dir, self.labels[0], 0, self.offline_source)
         like = jax.eval_shape(build_trainer(ref).init_states, np.zeros(len(self.labels), np.int32))
         checkpointer = Checkpointer(checkpoint_dir)
@@ -191,154 +225,152 @@ class Run:
         """Run to the end, or return after the first checkpoint at or past step `stop_after` (a preemption), or
         before a chunk that would pass `--time-limit-s` (checkpointed there, so `--resume` goes on from it)."""
         cfg, trainer = self.config, self.trainer
-        checkpointer = Checkpointer(self.checkpoint_dir)
+        states, bridged = self._begin(stop_after)
+        if sum(_steps(states)) == 0:
+            self._evaluate(states, "offline")  # the untrained policy
+        while _steps(states)[0] < cfg.offline_steps:  # offline phase: chunks of updates, evaluations, checkpoints
+            states = self._advance(states, "offline", trainer.offline_chunk)
+            if self._stops_after_chunk(states, "offline"):
+                return self._end(finished=False)
+        if not bridged:  # bridge: the online buffer, and a checkpoint
+            states = trainer.shard(trainer.seed_online_buffer(states, self.run_seeds))
+            # out of time on the offline phase's last chunk: stop here, before the online phase compiles (an
+            # offline-only run has none to compile, so it finishes instead)
+            if self._save(states, bridged=True, force=cfg.online_steps > 0 and self._out_of_time()):
+                return self._end(finished=False)
+        while _steps(states)[1] < cfg.online_steps:  # online phase: WSRL's warm-up, then env steps and updates
+            if _steps(states)[1] < cfg.wsrl_steps:
+                states = self._advance(states, "warmup", trainer.warmup_chunk)
+            else:
+                states = self._advance(states, "online", trainer.online_chunk)
+            if self._stops_after_chunk(states, "online"):
+                return self._end(finished=False)
+        return self._end(finished=True)
+
+    def _begin(self, stop_after: int | None) -> tuple[RunState, bool]:
+        """This session's start: the run states (fresh, on another run's offline phase, or resumed) and whether
+        they are past the bridge; the checkpointer, the progress report, flags.json and the clock."""
+        cfg, trainer = self.config, self.trainer
+        self._stop_after, self._compiled, self._final_eval = stop_after, {}, None
+        self._checkpointer = Checkpointer(self.checkpoint_dir)
         states = trainer.init_states(self.run_seeds, self.hparams)
         if cfg.online_from and not cfg.resume:
             states = self._offline_phase_of(Path(cfg.online_from), states)
         states = trainer.shard(states)  # a resume restores into these shardings
-        bridged = False
-        timing = {"compile_s": 0.0, "offline_s": 0.0, "online_s": 0.0, "eval_s": 0.0, "checkpoint_s": 0.0,
-                  "host_s": 0.0, "total_s": 0.0, "sessions": 0}
+        bridged, timing = False, Timing()
         if cfg.resume:
-            states, meta = checkpointer.restore(states)
+            states, meta = self._checkpointer.restore(states)
             self._check_resumable(meta)
             bridged = meta["bridged"]
-            timing.update(meta.get("timing", {}))  # the wall clock of the whole run, over all its sessions
-        timing["sessions"] += 1
+            timing = Timing(**meta.get("timing", {}))  # the wall clock of the whole run, over all its sessions
+        timing.sessions += 1
         step = sum(_steps(states))
-        timing["devices"], timing["sharded_axis"] = trainer.num_shards, trainer.shard_axis
-        train_logs, eval_logs = self._open_logs(states, truncate_after=step if cfg.resume or cfg.online_from else None)
+        timing.devices, timing.sharded_axis = trainer.num_shards, trainer.shard_axis
+        self._progress = self.open_progress(states, step, truncate_after=step if cfg.resume or cfg.online_from
+                                            else None)
         for d, seed, point in zip(self.run_dirs if self.writes_files else (), self.run_seeds, self.run_points):
             flags = self._flags()
             flags["seed"] = seed
             flags["agent"].update(point)
             write_json(d / "flags.json", flags)
+        self._clock = SessionClock(timing)
+        return states, bridged
 
-        start = time.perf_counter()
-        session = {k: timing[k] for k in timing if k.endswith("_s")}  # the sums before this session
-        total = cfg.offline_steps + cfg.online_steps
-        bar = tqdm(total=total, initial=step, disable=not (cfg.progress and self.writes_files), unit="step",
-                   dynamic_ncols=True)
-        last_success = None
+    def open_progress(self, states: RunState, step: int, truncate_after: int | None) -> Progress:
+        """The run's report from `step` on: train.csv, eval.csv, the progress bar and the plots, written by the
+        process that writes the run's files (the others get a report that writes nothing)."""
+        cfg, run_dirs = self.config, self.run_dirs if self.writes_files else []
+        return RunReport(run_dirs, self.labels, self._metric_names(states), truncate_after=truncate_after,
+                         start_step=step, total_steps=cfg.offline_steps + cfg.online_steps,
+                         bar=cfg.progress and self.writes_files, offline_steps=cfg.offline_steps,
+                         title=f"{cfg.agent} on {self.env_name}",
+                         summary_plot=self.run_dirs[0].parent / f"{self.name}_success.png",
+                         eval_metrics=("eval/goals_per_episode",) if cfg.eval_success == "any" else ())
 
-        def close_timing(finished: bool | None = None) -> None:
-            """Bring total and host time up to now; with `finished`, also write every run dir's timing.json."""
-            elapsed = time.perf_counter() - start
-            timing["total_s"] = session["total_s"] + elapsed
-            timing["host_s"] = session["host_s"] + elapsed - sum(
-                timing[k] - session[k] for k in session if k not in ("host_s", "total_s"))
-            if finished is not None and self.writes_files:
-                for d in self.run_dirs:
-                    write_json(d / "timing.json", {**timing, "finished": finished})
+    def _advance(self, states: RunState, phase: str, chunk_fn) -> RunState:
+        """One compiled chunk of `log_interval` steps, then its NaN check and its report."""
+        chunk = self._compiled_chunk(phase, chunk_fn, states)
+        t = time.perf_counter()
+        states, metrics = chunk(states, self.trainer.offline_buffer)
+        metrics = distributed.to_host(metrics)
+        elapsed = self._clock.last_chunk_s = time.perf_counter() - t
+        self._clock.add("offline_s" if phase == "offline" else "online_s", elapsed)
+        step = sum(_steps(states))
+        self._check_finite(metrics, step - self.config.log_interval)
+        self._progress(step, self._chunk_report(metrics, phase, self.config.log_interval / elapsed))
+        return states
 
-        def save(states, bridged, force: bool = False) -> bool:
-            """Checkpoint; True when the run should stop here (`stop_after` reached, or `force`)."""
+    def _compiled_chunk(self, phase: str, chunk_fn, states: RunState):
+        """Ahead-of-time compile each chunk once, so compile time is measured apart from run time."""
+        if phase not in self._compiled:
             t = time.perf_counter()
-            saved_step = sum(_steps(states))
-            close_timing()  # stored with the checkpoint, so a resumed run goes on summing its wall clock
-            checkpointer.save(saved_step, states, {"flags": self._flags(), "bridged": bridged, "timing": timing})
-            timing["checkpoint_s"] += time.perf_counter() - t
-            return force or (stop_after is not None and saved_step >= stop_after)
+            self._compiled[phase] = chunk_fn.lower(states, self.trainer.offline_buffer).compile()
+            self._clock.add("compile_s", time.perf_counter() - t)
+        return self._compiled[phase]
 
-        recent = {"chunk_s": 0.0, "eval_s": 0.0}  # the durations of the last chunk and the last evaluation
+    def _stops_after_chunk(self, states: RunState, phase: str) -> bool:
+        """After a chunk of the offline or online `phase`: evaluate when due, checkpoint on the save grid (and at
+        the online phase's end) or when out of time, and say whether the run stops here: out of time, or
+        `stop_after` reached before the end."""
+        cfg, online = self.config, phase == "online"
+        step, phase_steps = _steps(states)[online], cfg.online_steps if online else cfg.offline_steps
+        if self._evaluates(step, phase_steps):
+            self._final_eval = self._evaluate(states, phase)
+        late = self._out_of_time(self._evaluates(step + cfg.log_interval, phase_steps))
+        last = step == phase_steps
+        if online:
+            due = step % cfg.save_interval == 0 or last or late
+        else:  # the offline phase's last checkpoint is the bridge's
+            due = not last and (step % cfg.save_interval == 0 or late)
+        return due and self._save(states, bridged=online, force=late) and not last
 
-        def out_of_time(next_evaluates: bool = False) -> bool:
-            """Whether the next chunk, and the evaluation after it if one is due, would end past --time-limit-s at
-            the pace of the last ones: a job's limit is then kept, not overrun by a chunk and an evaluation."""
-            ahead = recent["chunk_s"] + (recent["eval_s"] if next_evaluates else 0.0)
-            late = cfg.time_limit_s is not None and time.perf_counter() - start + ahead > cfg.time_limit_s
-            return distributed.from_main(late)  # process 0's clock decides, so every process stops at the same chunk
+    def _evaluates(self, phase_step: int, phase_steps: int) -> bool:
+        return phase_step % self.config.eval_interval == 0 or phase_step == phase_steps
 
-        def evaluates(step: int, phase_steps: int) -> bool:
-            return step % cfg.eval_interval == 0 or step == phase_steps
+    def _evaluate(self, states: RunState, phase: str) -> list[dict]:
+        """Every run's evaluation, with its own key at this step; reported, and returned as its eval.csv rows."""
+        t = time.perf_counter()
+        offline, online = _steps(states)
+        # the keys as host values, which jit may place on any mesh
+        keys = np.asarray(jax.vmap(lambda seed: eval_key(seed, offline + online))(np.asarray(self.run_seeds)))
+        results = distributed.to_host(self.trainer.evaluate(states.agent, keys))
+        self._clock.last_eval_s = time.perf_counter() - t
+        self._clock.add("eval_s", self._clock.last_eval_s)
+        metrics = {"phase": phase, "offline_step": offline, "online_step": online,
+                   "wall_time": round(self._clock.elapsed(), 3), **results}
+        self._progress(offline + online, metrics)
+        return run_rows(offline + online, metrics, len(self.labels))
 
-        def stopped() -> RunOutputs:
-            bar.close()
-            checkpointer.close()
-            close_timing(finished=False)
-            return RunOutputs(self.run_dirs, self.checkpoint_dir, [], timing)
+    def _out_of_time(self, next_evaluates: bool = False) -> bool:
+        """Whether the next chunk, and the evaluation after it if one is due, would end past --time-limit-s at the
+        pace of the last ones: a job's limit is then kept, not overrun by a chunk and an evaluation."""
+        clock, limit = self._clock, self.config.time_limit_s
+        ahead = clock.last_chunk_s + (clock.last_eval_s if next_evaluates else 0.0)
+        late = limit is not None and clock.elapsed() + ahead > limit
+        return distributed.from_main(late)  # process 0's clock decides, so every process stops at the same chunk
 
-        def evaluate(states, phase):
-            nonlocal last_success
-            t = time.perf_counter()
-            offline, online = _steps(states)
-            eval_key = lambda seed: jax.random.fold_in(jax.random.PRNGKey(seed), 10_000_019 + offline + online)
-            keys = np.asarray(jax.vmap(eval_key)(np.asarray(self.run_seeds)))  # host values jit may place on any mesh
-            results = distributed.to_host(trainer.evaluate(states.agent, keys))
-            recent["eval_s"] = time.perf_counter() - t
-            timing["eval_s"] += recent["eval_s"]
-            rows = [{"step": offline + online, "phase": phase, "offline_step": offline, "online_step": online,
-                     "wall_time": round(time.perf_counter() - start, 3), **{k: float(v[i]) for k, v in results.items()}}
-                    for i in range(len(self.labels))]
-            for log, row in zip(eval_logs, rows):
-                log.write(row)
-            last_success = float(np.mean(results["eval/success_rate"]))
-            return rows
+    def _save(self, states: RunState, bridged: bool, force: bool = False) -> bool:
+        """Checkpoint; True when the run should stop here (`stop_after` reached, or `force`)."""
+        t = time.perf_counter()
+        step = sum(_steps(states))
+        timing = self._clock.close()  # stored with the checkpoint, so a resumed run goes on summing its wall clock
+        self._checkpointer.save(step, states, {"flags": self._flags(), "bridged": bridged, "timing": timing})
+        self._clock.add("checkpoint_s", time.perf_counter() - t)
+        return force or (self._stop_after is not None and step >= self._stop_after)
 
-        compiled = {}
-
-        def compiled_chunk(phase, fn, states):
-            """Ahead-of-time compile each chunk once, so compile time is measured apart from run time."""
-            if phase not in compiled:
-                t = time.perf_counter()
-                compiled[phase] = fn.lower(states, trainer.offline_buffer).compile()
-                timing["compile_s"] += time.perf_counter() - t
-            return compiled[phase]
-
-        def advance(states, phase, fn):
-            """One compiled chunk of `log_interval` steps, then the host's logging, NaN check and progress."""
-            chunk = compiled_chunk(phase, fn, states)
-            t = time.perf_counter()
-            states, metrics = chunk(states, trainer.offline_buffer)
-            metrics = distributed.to_host(metrics)
-            elapsed = recent["chunk_s"] = time.perf_counter() - t
-            timing[f"{'offline' if phase == 'offline' else 'online'}_s"] += elapsed
-            step = sum(_steps(states))
-            self._check_finite(metrics, step - cfg.log_interval, checkpointer)
-            self._log_train(train_logs, metrics, step, phase, cfg.log_interval / elapsed, start)
-            bar.update(cfg.log_interval)
-            bar.set_postfix(phase=phase, success=last_success, refresh=False)
-            return states
-
-        if step == 0:
-            evaluate(states, "offline")
-        final_rows = None
-        while _steps(states)[0] < cfg.offline_steps:
-            states = advance(states, "offline", trainer.offline_chunk)
-            step = _steps(states)[0]
-            if evaluates(step, cfg.offline_steps):
-                final_rows = evaluate(states, "offline")
-            late = out_of_time(evaluates(step + cfg.log_interval, cfg.offline_steps))
-            if step < cfg.offline_steps and (step % cfg.save_interval == 0 or late) and save(states, False, late):
-                return stopped()
-
-        if not bridged:
-            states = trainer.shard(trainer.seed_online_buffer(states, self.run_seeds))
-            bridged = True
-            # out of time on the offline phase's last chunk: stop here, before the online phase compiles (an
-            # offline-only run has none to compile, so it finishes instead)
-            if save(states, True, cfg.online_steps > 0 and out_of_time()):
-                return stopped()
-
-        while _steps(states)[1] < cfg.online_steps:
-            if _steps(states)[1] < cfg.wsrl_steps:
-                states = advance(states, "warmup", trainer.warmup_chunk)
-            else:
-                states = advance(states, "online", trainer.online_chunk)
-            online = _steps(states)[1]
-            if evaluates(online, cfg.online_steps):
-                final_rows = evaluate(states, "online")
-            done, late = online == cfg.online_steps, out_of_time(evaluates(online + cfg.log_interval, cfg.online_steps))
-            if (online % cfg.save_interval == 0 or done or late) and save(states, True, late) and not done:
-                return stopped()
-        bar.close()
-        if final_rows is None:  # resumed a run that had already finished
-            final_rows = [log.rows()[-1] for log in eval_logs]
-        checkpointer.close()
-        close_timing(finished=True)
-        if self.writes_files:
-            self._plot(eval_logs)
-        return RunOutputs(self.run_dirs, self.checkpoint_dir, final_rows, timing)
+    def _end(self, finished: bool) -> RunOutputs:
+        """The session's end: the checkpointer closed, timing.json in every run dir, the report closed. A finished
+        run's outputs hold its final evaluation (read back from eval.csv when it had finished before a resume)."""
+        final_eval = []
+        if finished:
+            final_eval = self._final_eval if self._final_eval is not None else [
+                read_rows(d / "eval.csv")[-1] for d in (self.run_dirs if self.writes_files else ())]
+        self._checkpointer.close()
+        timing = self._clock.close()
+        for d in self.run_dirs if self.writes_files else ():
+            write_json(d / "timing.json", {**timing, "finished": finished})
+        self._progress.close(finished)
+        return RunOutputs(self.run_dirs, self.checkpoint_dir, final_eval, timing)
 
     # --- helpers -----------------------------------------------------------------------------------------------
     def _metric_names(self, states: RunState) -> list[str]:
@@ -348,51 +380,30 @@ class Run:
         shapes = jax.eval_shape(self.trainer.agent.update, one_agent, batch, jax.random.PRNGKey(0))[1]
         return sorted(shapes)
 
-    def _open_logs(self, states: RunState, truncate_after: int | None):
-        """Each run's train and eval CSVs; none on the processes that do not write files."""
-        if not self.writes_files:
-            return [], []
-        columns = ["step", "phase", "wall_time", "steps_per_s"] + self._metric_names(states) + [
-            "online/episode_success", "online/episodes"]
-        eval_columns = ["step", "phase", "offline_step", "online_step", "wall_time", "eval/success_rate",
-                        "eval/episode_return", "eval/episode_length"]
-        train_logs = [CsvLog(d / "train.csv", columns) for d in self.run_dirs]
-        eval_logs = [CsvLog(d / "eval.csv", eval_columns) for d in self.run_dirs]
-        if truncate_after is not None:
-            for log in train_logs + eval_logs:
-                log.truncate_after(truncate_after)
-        return train_logs, eval_logs
-
-    def _log_train(self, logs, metrics: dict, step: int, phase: str, steps_per_s: float, start: float) -> None:
+    def _chunk_report(self, metrics: dict, phase: str, steps_per_s: float) -> dict:
+        """A chunk's metrics as reported: every run's mean of each over the chunk, and the online episodes that
+        ended in it with their success ("" for a run where none ended)."""
         episodes = metrics.pop("online/episodes", None)
         successes = metrics.pop("online/successes", None)
-        for i, log in enumerate(logs):
-            row = {"step": step, "phase": phase, "wall_time": round(time.perf_counter() - start, 3),
-                   "steps_per_s": round(steps_per_s, 2), **{k: float(np.mean(v[i])) for k, v in metrics.items()}}
-            if episodes is not None:
-                count = float(episodes[i].sum())
-                row["online/episodes"] = count
-                row["online/episode_success"] = float(successes[i].sum()) / count if count else ""
-            log.write(row)
+        runs = range(len(self.labels))
+        report = {"phase": phase, "wall_time": round(self._clock.elapsed(), 3), "steps_per_s": round(steps_per_s, 2),
+                  **{k: [float(np.mean(v[i])) for i in runs] for k, v in metrics.items()}}
+        if episodes is not None:
+            counts = [float(episodes[i].sum()) for i in runs]
+            report["online/episodes"] = counts
+            report["online/episode_success"] = [float(successes[i].sum()) / count if count else ""
+                                                for i, count in zip(runs, counts)]
+        return report
 
-    def _check_finite(self, metrics: dict, first_step: int, checkpointer: Checkpointer) -> None:
+    def _check_finite(self, metrics: dict, first_step: int) -> None:
         for name, values in metrics.items():
             bad = ~np.isfinite(values)
             if bad.any():
                 run, offset = np.argwhere(bad)[0][:2]
                 raise FloatingPointError(
                     f"{name} became NaN/inf at step {first_step + int(offset) + 1} in run {self.labels[run]}; "
-                    f"the last good checkpoint is step {checkpointer.latest_step()} in {self.checkpoint_dir}. "
+                    f"the last good checkpoint is step {self._checkpointer.latest_step()} in {self.checkpoint_dir}. "
                     "Lower the learning rate or alpha, or check the dataset.")
-
-    def _plot(self, eval_logs) -> None:
-        curves = {label: log.rows() for label, log in zip(self.labels, eval_logs)}
-        for d, (label, rows) in zip(self.run_dirs, curves.items()):
-            plot_success({label: rows}, self.config.offline_steps, d / "success.png",
-                         f"{self.config.agent} on {self.env_name}")
-        if len(curves) > 1:
-            plot_success(curves, self.config.offline_steps, self.run_dirs[0].parent / f"{self.name}_success.png",
-                         f"{self.config.agent} on {self.env_name}")
 
 
 def _steps(states: RunState) -> tuple[int, int]:

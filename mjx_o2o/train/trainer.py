@@ -15,7 +15,7 @@ from flax import struct
 from jax.sharding import Mesh, NamedSharding, PartitionSpec
 
 from envs.base import Env, State, wrap_for_eval, wrap_for_training
-from mjx_o2o import distributed
+from mjx_o2o import distributed, rollout
 from mjx_o2o.agents.common import AgentState
 from mjx_o2o.data import buffer as replay
 from mjx_o2o.train.config import RunConfig
@@ -41,7 +41,7 @@ def offline_updates(agent: ModuleType, agent_state: AgentState, rng: jax.Array, 
                     batch_size: int, num_updates: int, unroll: int = 1):
     """`num_updates` agent updates on uniform batches of `data`, as one `lax.scan` (the offline phase's body);
     `unroll` is the scan's: on a GPU, fewer loop iterations cost less than the same updates rolled
-    (benchmarks/speed.md)."""
+    (docs/performance.md)."""
 
     def body(carry, _):
         agent_state, rng = carry
@@ -168,60 +168,59 @@ class Trainer:
         return replay.sample(online, rng, self.batch_size)
 
     def _online_chunk(self, run: RunState, offline_buffer: replay.ReplayBuffer, update: bool):
-        num_envs, updates_per_iteration = self.config.num_envs, self.config.utd * self.config.num_envs
+        num_envs, updates_per_iteration = self.config.num_envs, self.config.updates_per_iteration
+        random_steps = self.config.random_steps
+
+        def updates(agent_state, buffer, rng):
+            def update_step(agent_state, key):
+                batch_rng, step_rng = jax.random.split(key)
+                return self.agent.update(agent_state, self._online_batch(buffer, offline_buffer, batch_rng), step_rng)
+
+            agent_state, metrics = jax.lax.scan(update_step, agent_state, jax.random.split(rng, updates_per_iteration),
+                                                unroll=min(self.config.scan_unroll, updates_per_iteration))
+            return agent_state, jax.tree.map(lambda m: m.mean(axis=0), metrics)
 
         def body(run, _):
-            rng, act_rng, update_rng = jax.random.split(run.rng, 3)
+            if random_steps:
+                rng, act_rng, update_rng, random_rng = jax.random.split(run.rng, 4)
+            else:
+                rng, act_rng, update_rng = jax.random.split(run.rng, 3)
             actions = self.agent.act(run.agent, run.env_state.obs, act_rng, False)
+            if random_steps:
+                seeding = run.online_step < random_steps  # SAC's seed steps: uniform actions, no updates
+                uniform = jax.random.uniform(random_rng, actions.shape, minval=-1.0, maxval=1.0)
+                actions = jnp.where(seeding, uniform, actions)
             next_state = self.train_env.step(run.env_state, actions)
             buffer = replay.insert(run.buffer, replay.step_transitions(run.env_state, actions, next_state))
             agent_state, metrics = run.agent, {}
-            if update:
-                def update_step(agent_state, key):
-                    batch_rng, step_rng = jax.random.split(key)
-                    return self.agent.update(agent_state, self._online_batch(buffer, offline_buffer, batch_rng),
-                                             step_rng)
-
-                agent_state, metrics = jax.lax.scan(update_step, agent_state,
-                                                    jax.random.split(update_rng, updates_per_iteration),
-                                                    unroll=min(self.config.scan_unroll, updates_per_iteration))
-                metrics = jax.tree.map(lambda m: m.mean(axis=0), metrics)
+            if update and random_steps:
+                shapes = jax.eval_shape(updates, agent_state, buffer, update_rng)[1]
+                skip = lambda agent_state, *_: (agent_state, jax.tree.map(lambda s: jnp.zeros(s.shape, s.dtype),
+                                                                          shapes))
+                agent_state, metrics = jax.lax.cond(seeding, skip, updates, agent_state, buffer, update_rng)
+            elif update:
+                agent_state, metrics = updates(agent_state, buffer, update_rng)
             metrics["online/episodes"] = next_state.done.sum()
-            metrics["online/successes"] = (next_state.done * next_state.metrics["success"]).sum()
+            metrics["online/successes"] = (next_state.done * self._episode_success(next_state)).sum()
             run = run.replace(agent=agent_state, buffer=buffer, env_state=next_state, rng=rng,
                               online_step=run.online_step + num_envs)
             return run, metrics
 
         return jax.lax.scan(body, run, None, length=self.config.log_interval // num_envs)
 
+    def _episode_success(self, state: State) -> jax.Array:
+        """Per training env, whether the episode ending at `state` succeeded, as `eval_success` defines it."""
+        if self.config.eval_success == "any":
+            return (state.info["episode_metrics"]["success"] > 0) * 1.0
+        return state.metrics["success"]
+
     def _evaluate(self, agent_state: AgentState, rng: jax.Array) -> dict[str, jax.Array]:
-        """`eval_episodes` full episodes in parallel; success is the final step's (OGBench's metric). The loop
-        stops once every episode has ended (under the run vmap: every run's), so a policy that succeeds early
-        is evaluated in fewer env steps; the numbers are those of stepping to the episode length."""
+        """`eval_episodes` full episodes in parallel (`rollout.rollout`); success is the final step's (OGBench's
+        metric) or, with `eval_success` "any", any step's, then also with the goals reached per episode."""
         episodes = self.config.eval_episodes
         reset_rng, act_rng = jax.random.split(rng)
         state = self.eval_env.reset(jax.random.split(reset_rng, episodes))
         step_keys = jax.random.split(act_rng, self.env.episode_length)
-        zeros = jnp.zeros(episodes)
-
-        def running(carry):
-            # Summed over the run axis, the predicate is one for all runs: a per-run predicate would make JAX
-            # merge each run's carry leaf by leaf with `select`, which breaks Warp's shared contact pool (its
-            # Data merges only through mjx.Data.where).
-            t, _, finished, *_ = carry
-            unfinished = jax.lax.psum(jnp.sum(finished == 0), RUN_AXIS)
-            return (t < self.env.episode_length) & (unfinished > 0)
-
-        def body(carry):
-            t, state, finished, final_success, episode_return, length = carry
-            actions = self.agent.act(agent_state, state.obs, step_keys[t], self.config.eval_deterministic)
-            state = self.eval_env.step(state, actions)
-            active = 1.0 - finished
-            final_success = jnp.where(finished > 0, final_success, state.metrics["success"])
-            return (t + 1, state, jnp.maximum(finished, state.done), final_success,
-                    episode_return + active * state.reward, length + active)
-
-        _, _, _, final_success, episode_return, length = jax.lax.while_loop(
-            running, body, (jnp.int32(0), state, zeros, zeros, zeros, zeros))
-        return {"eval/success_rate": final_success.mean(), "eval/episode_return": episode_return.mean(),
-                "eval/episode_length": length.mean()}
+        act = lambda obs, t: self.agent.act(agent_state, obs, step_keys[t], self.config.eval_deterministic)
+        _, results = rollout.rollout(self.eval_env.step, act, state, self.env.episode_length, axis_name=RUN_AXIS)
+        return {f"eval/{k}": v for k, v in rollout.summary(results, self.config.eval_success).items()}

@@ -16,8 +16,8 @@ out_dir, results_dir, cases = sys.argv[1], Path(sys.argv[2]), sys.argv[3].split(
 if len(sys.argv) > 4:
     distributed.initialize(sys.argv[4], int(sys.argv[5]), int(sys.argv[6]))
 
-import configs  # noqa: E402  (after jax.distributed joined: nothing may compute before it)
-from mjx_o2o.checkpoint import Checkpointer  # noqa: E402
+from mjx_o2o.checkpoint import Checkpointer  # noqa: E402  (after jax.distributed joined: nothing may compute before it)
+from mjx_o2o.train.config import RunConfig  # noqa: E402
 from mjx_o2o.train.run import Run  # noqa: E402
 
 CASES = {"sweep": (dict(seeds=(0, 1), offline_steps=500, num_envs=2), {"alpha": [1.0, 10.0]}),
@@ -25,9 +25,9 @@ CASES = {"sweep": (dict(seeds=(0, 1), offline_steps=500, num_envs=2), {"alpha": 
 
 for case in cases:
     settings, sweep = CASES[case]
-    config = configs.run_config(preset="test", env_name="pointmass", agent="fql", online_steps=500, eval_interval=500,
-                                save_interval=500, exp_dir=f"{out_dir}/exp", checkpoint_dir=f"{out_dir}/ckpt",
-                                run_group=case, progress=False, **settings)
+    config = RunConfig.from_flags(preset="test", env_name="pointmass", agent="fql", online_steps=500, eval_interval=500,
+                                  save_interval=500, exp_dir=f"{out_dir}/exp", checkpoint_dir=f"{out_dir}/ckpt",
+                                  run_group=case, progress=False, **settings)
     run = Run(config, sweep=sweep)
     outputs = run.run()
     like = run.trainer.shard(run.trainer.init_states(run.run_seeds, run.hparams))

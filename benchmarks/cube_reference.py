@@ -1,7 +1,8 @@
-"""Fidelity harness: our MJX cube env against OGBench's CPU env on the same states and actions.
+"""OGBench's CPU cube env as the reference for our MJX cube env: the same states and actions in both.
 
-Used by tests/test_cube_env.py (a few states and steps) and benchmarks/cube_fidelity.py (many). Needs the
-`ogbench` package (the CPU reference); the env itself does not.
+Imported by tests/test_cube_env.py (a few states and steps) and benchmarks/cube_fidelity.py (many): scripts run
+as `python benchmarks/<script>.py` find it beside them, pytest through the `pythonpath` entry in pyproject.toml.
+Needs the `ogbench` package (the CPU reference); the env itself does not.
 """
 
 from __future__ import annotations
@@ -140,29 +141,3 @@ def observation_errors(jitted: JittedEnv, cpu_env, qpos: np.ndarray, qvel: np.nd
         cpu_success.append(float(cpu_env.unwrapped._success))
     return {"obs_error": np.abs(ours - theirs), "reward_equal": np.asarray(reward) == np.asarray(cpu_reward),
             "success_equal": np.asarray(success) == np.asarray(cpu_success)}
-
-
-def drift(jitted: JittedEnv, cpu_env, qpos: np.ndarray, qvel: np.ndarray, actions: np.ndarray) -> dict[str, np.ndarray]:
-    """From the same starting states, step both envs with the same actions; per-step position gaps in metres.
-
-    qpos/qvel: (n, nq/nv) start states; actions: (n, T, 5). Returns (n, T) arrays: `pinch` (pinch-site position
-    gap), `cube` (largest cube position gap), `joint` (largest arm joint gap, rad).
-    """
-    env = jitted.env
-    n, horizon = actions.shape[:2]
-    state = jitted.batch_reset_to(jax.random.split(jax.random.PRNGKey(0), n), jnp.asarray(qpos, jnp.float32),
-                                  jnp.asarray(qvel, jnp.float32))
-    ours = []
-    for t in range(horizon):
-        state = jitted.batch_step(state, jnp.asarray(actions[:, t], jnp.float32))
-        ours.append(np.asarray(state.obs))
-    ours = np.stack(ours, axis=1)
-    theirs = []
-    for i in range(n):
-        cpu_set_state(cpu_env, qpos[i], qvel[i])
-        theirs.append(cpu_rollout(cpu_env, actions[i])["obs"])
-    theirs = np.stack(theirs)
-    cube = np.stack([np.linalg.norm(ours[..., 19 + 9 * c:22 + 9 * c] - theirs[..., 19 + 9 * c:22 + 9 * c], axis=-1)
-                     for c in range(env.num_cubes)], axis=-1).max(-1) / 10.0
-    return {"pinch": np.linalg.norm(ours[..., 12:15] - theirs[..., 12:15], axis=-1) / 10.0, "cube": cube,
-            "joint": np.abs(ours[..., :6] - theirs[..., :6]).max(-1)}

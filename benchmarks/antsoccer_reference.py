@@ -1,9 +1,10 @@
-"""Agreement of the MJX antsoccer port with OGBench's CPU env on matched states and actions.
+"""OGBench's CPU antsoccer env as the reference for our MJX port: agreement on matched states and actions.
 
 Each function takes our env and an `ogbench` CPU env of the same task and returns plain numbers or arrays, so
-the tests assert on them and `benchmarks/antsoccer_fidelity.py` and `benchmarks/navigate_transfer.py` record
-them. The CPU env is driven through its unwrapped gymnasium env: `set_state` places it on a given (qpos, qvel),
-`step` applies OGBench's own reward, success and termination.
+tests/test_antsoccer*.py assert on them and benchmarks/antsoccer_fidelity.py, navigate_transfer.py and
+antsoccer_expert_transfer.py record them (scripts find this module beside them, pytest through the `pythonpath`
+entry in pyproject.toml). The CPU env is driven through its unwrapped gymnasium env: `set_state` places it on a
+given (qpos, qvel), `step` applies OGBench's own reward, success and termination.
 """
 
 from __future__ import annotations
@@ -69,31 +70,6 @@ def make_mjx_rollout(env: AntSoccerEnv):
     return lambda qpos, qvel, actions: jax.tree.map(np.asarray, rollout(jnp.asarray(qpos, jnp.float32),
                                                                         jnp.asarray(qvel, jnp.float32),
                                                                         jnp.asarray(actions, jnp.float32)))
-
-
-def trajectory_drift(env: AntSoccerEnv, cpu_env: Any, rollout, num_states: int, num_steps: int,
-                     seed: int) -> dict[str, Any]:
-    """Max |MJX − CPU| of qpos and qvel after each of `num_steps` uniform random actions, over start states.
-
-    Start states are OGBench resets; the same action sequence drives both envs. Chaotic contact dynamics make
-    the gap grow with the horizon, so this is a short-horizon measure.
-    """
-    rng = np.random.default_rng(seed)
-    qpos0, qvel0 = cpu_resets(cpu_env, num_states, seed)
-    nq = env.mj_model.nq
-    qpos_gap, qvel_gap, agree = [], [], []
-    for qpos, qvel in zip(qpos0, qvel0):
-        actions = rng.uniform(-1.0, 1.0, (num_steps, env.action_size))
-        cpu = cpu_rollout(cpu_env, qpos, qvel, actions)
-        ours = rollout(qpos, qvel, actions)
-        gap = np.abs(ours["obs"] - cpu["obs"])
-        qpos_gap.append(gap[:, :nq].max(axis=1))
-        qvel_gap.append(gap[:, nq:].max(axis=1))
-        agree.append(np.array_equal(ours["reward"], cpu["reward"])
-                     and np.array_equal(ours["terminated"], cpu["terminated"]))
-    return {"qpos_max_abs": np.max(qpos_gap, axis=0).tolist(), "qvel_max_abs": np.max(qvel_gap, axis=0).tolist(),
-            "qpos_median_abs": np.median(qpos_gap, axis=0).tolist(),
-            "reward_and_termination_agree": bool(all(agree)), "num_states": num_states, "num_steps": num_steps}
 
 
 def observation_gap(env: AntSoccerEnv, cpu_env: Any, num_states: int, seed: int) -> float:
