@@ -99,7 +99,9 @@ def parameters_fingerprint(compiled, args) -> str:
 
 
 def measure(num_runs: int, batch_size: int, unroll: int, options: set[str], updates: int, data,
-            repeats: int) -> dict:
+            repeats: int, cost: bool = True) -> dict:
+    """One case's scanned updates/s and parameter hash; with `cost`, XLA's FLOPs and bytes of one update (one more
+    compile)."""
     common.make_optimizer = optax.adam if "leaf" in options else RAVELED_ADAM
     fql.euler_flow = functools.partial(networks.euler_flow, unroll="flow" in options)
     agent = get_agent("fql")
@@ -112,13 +114,13 @@ def measure(num_runs: int, batch_size: int, unroll: int, options: set[str], upda
     compile_s, best, compiled = timed(chunk, states, keys, data, repeats=repeats)
     single = update_cost(jax.jit(agent.update).lower(
         jax.tree.map(lambda x: x[0], states),
-        replay.sample(data, keys[0], batch_size), keys[0]).compile())
+        replay.sample(data, keys[0], batch_size), keys[0]).compile()) if cost else {}
     entry = {"runs": num_runs, "batch_size": batch_size, "unroll": unroll, "flat_adam": "leaf" not in options,
              "flow_unrolled": "flow" in options, "updates_per_call": updates,
              "compile_s": round(compile_s, 2), "seconds_per_update_per_run": best / updates,
              "updates_per_s_per_run": round(updates / best, 1),
              "updates_per_s_total": round(num_runs * updates / best, 1),
-             "flops_per_update": single["flops_per_update"], "bytes_per_update": single["bytes_per_update"],
+             **{k: single[k] for k in ("flops_per_update", "bytes_per_update") if k in single},
              "params_sha256": parameters_fingerprint(compiled, (states, keys, data))}
     if "prof" in options:
         entry.update(kernel_profile(compiled, (states, keys, data), updates))
