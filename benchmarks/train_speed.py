@@ -33,7 +33,7 @@ from mjx_o2o.train.config import RunConfig
 from mjx_o2o.train.run import make_env
 from mjx_o2o.train.trainer import Trainer, offline_updates
 
-PARTS = ("offline", "online", "cube-double", "agents")
+PARTS = ("offline", "online", "cube-double", "agents", "eval")
 CUBE_DOUBLE = dict(obs_size=37, action_size=5, hidden_dims=(512, 512, 512, 512), batch_size=256, alpha=300.0)
 
 
@@ -214,6 +214,7 @@ def main() -> None:
                         "of a full run's wall clock)")
     parser.add_argument("--physics", default="jax", help="MJX backend of the cube-double part: jax or warp")
     parser.add_argument("--num-envs", default="256,1", help="the cube-double part's online num_envs values")
+    parser.add_argument("--eval-envs", default="cube-double,antsoccer-arena", help="the eval part's envs")
     parser.add_argument("--updates", type=int, help="updates per timed offline call (default 1000, --quick 20; "
                         "fewer make a full-size CPU measurement affordable)")
     args = parser.parse_args()
@@ -236,7 +237,7 @@ def main() -> None:
               + ("" if args.physics == "jax" else f"-{args.physics}"))
     path = out / f"train-speed-{slug}{suffix}.json"
     results = {"offline_fql_cube_double": [], "online_fql_pointmass": [], "online_fql_cube_double": [],
-               "eval_cube_double": [], "offline_agents_cube_double": []}
+               "eval_cube_double": [], "offline_agents_cube_double": [], "eval_rounds": []}
     record = {"card": card, "backend": jax.default_backend(), "host_cpu_cores": os.cpu_count(),
               "date": datetime.date.today().isoformat(), "command": " ".join(["python"] + sys.argv), "quick": quick,
               "versions": {"jax": jax.__version__, "python": platform.python_version()}, "results": results}
@@ -273,6 +274,9 @@ def main() -> None:
             save(bench_online("cube-double", num_envs, 1, iterations, repeats, args.physics), "online_fql_cube_double")
             results["full_run_estimate"] = full_run_estimate(results)
             write()
+    if "eval" in parts:
+        for env_name in args.eval_envs.split(","):
+            save(bench_eval(env_name, 1, args.physics), "eval_rounds")  # a round is seconds: one warm-up, one timed
     if "agents" in parts:
         for name in AGENTS:
             save(bench_agent(name, updates, dataset_size, repeats, quick), "offline_agents_cube_double")

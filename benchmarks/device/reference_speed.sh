@@ -3,7 +3,9 @@
 # reference's own agent.update (fql_reference_speed.py), under the default XLA flags and under XLA's concurrent
 # CUDA-graph regions, with the GEMM autotuning pinned across the processes (as levers_ab.sh pins it), so that the
 # parameter hashes of `ours/1` tell whether the flag changes the arithmetic (`default-again` repeats the default).
-# Carry [".whl", ".ref"] (.ref/fql: a checkout of github.com/seohongpark/fql). COMMIT=<this repo's commit>,
+# With 100 s or more left, one evaluation round on cube-double and on antsoccer (train_speed.py --parts eval; the
+# arena's ant.xml from .ref/ogbench_xml/ogbench/locomaze/assets, a copy of ogbench 1.2.2's). Carry [".whl", ".ref",
+# ".gpu_carry/scenes"] (.ref/fql: a checkout of github.com/seohongpark/fql). COMMIT=<this repo's commit>,
 # END=<seconds> (default 520) bounds the call; RUNS=<vmapped run counts> (default 8,16,32,64). Results:
 # $OUT/fql-reference-speed.jsonl, one line per case as it is measured, and one log per flag set.
 cd "$(dirname "$0")/../.."
@@ -27,6 +29,10 @@ flag_set() {  # flag_set <label> <concurrent: true|false> <cases> [<repeats>]
 flag_set default false ours/1,ref-host,ref-device,ours-loop
 flag_set concurrent-region true ours/1,ref-host,ref-device,$SCALE 2
 flag_set default-again false ours/1,ours/64 2
+REM=$(( END - ($(date +%s) - T0) ))  # then, with the time left, one evaluation round of each task (JAX physics)
+[ $REM -ge 100 ] && PYTHONPATH=$PYTHONPATH:$PWD/.ref/ogbench_xml timeout $REM python3 benchmarks/train_speed.py \
+  --parts eval --eval-envs cube-double,antsoccer-arena --out $OUT ${EXTRA_EVAL:-} > $OUT/eval.log 2>&1
+echo "eval rc=$? $(( $(date +%s) - T0 ))s"; grep '^{' $OUT/eval.log | cut -c1-300
 python3 - $OUT/fql-reference-speed.jsonl <<'PY'
 import json, sys
 for line in open(sys.argv[1]):
