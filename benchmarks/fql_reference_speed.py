@@ -119,11 +119,13 @@ def bench_reference(ref_dir: Path, on_device: bool, dataset_size: int, steps: in
 
 
 def git_commit(path: Path) -> str | None:
+    """HEAD of the git checkout whose top level is `path` (not of a repository that merely contains it)."""
     try:
-        return subprocess.run(["git", "-C", str(path), "rev-parse", "HEAD"], capture_output=True, text=True,
-                              check=True).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
+        top, head = subprocess.run(["git", "-C", str(path), "rev-parse", "--show-toplevel", "HEAD"],
+                                   capture_output=True, text=True, check=True).stdout.split()
+    except (OSError, subprocess.CalledProcessError, ValueError):
         return None
+    return head if Path(top).resolve() == path.resolve() else None
 
 
 def main() -> None:
@@ -151,7 +153,7 @@ def main() -> None:
     if args.quick:
         CUBE_DOUBLE["hidden_dims"] = (32, 32)
     dataset_size = 10_000 if args.quick else 1_000_000
-    ref_commit_file = args.ref_dir / "COMMIT"
+    ref_commit_file = args.ref_dir / "COMMIT"  # where the checkout travels without its .git
     ref_commit = git_commit(args.ref_dir) or (ref_commit_file.read_text().strip() if ref_commit_file.is_file()
                                               else None)
     import flax
@@ -159,7 +161,7 @@ def main() -> None:
     common = {"label": args.label, "xla_flags": os.environ.get("XLA_FLAGS", ""),
               "card": jax.devices()[0].device_kind, "backend": jax.default_backend(),
               "versions": {"jax": jax.__version__, "flax": flax.__version__, "optax": optax.__version__},
-              "commit": args.commit or git_commit(Path(__file__).parent), "reference_commit": ref_commit,
+              "commit": args.commit or git_commit(Path(__file__).resolve().parents[1]), "reference_commit": ref_commit,
               "shapes": {**CUBE_DOUBLE, "hidden_dims": list(CUBE_DOUBLE["hidden_dims"]), "flow_steps": 10,
                          "dataset_size": dataset_size},
               "command": " ".join(["python"] + sys.argv), "quick": args.quick}

@@ -26,6 +26,7 @@ import jax
 import numpy as np
 
 import configs
+from mjx_o2o import xla_flags
 from mjx_o2o.agents import AGENTS, get_agent
 from mjx_o2o.data import buffer as replay
 from mjx_o2o.data.datasets import relabel, to_transitions
@@ -223,6 +224,7 @@ def main() -> None:
         parser.error(f"--parts {args.parts}: give some of {','.join(PARTS)}.")
     if args.updates is not None and args.updates < 1:
         parser.error(f"--updates {args.updates}: give a positive count of updates per timed call.")
+    xla_flags.apply(args.physics)  # the flags a run gets (mjx-o2o train); before the first computation
     quick = args.quick
     if quick:
         CUBE_DOUBLE["hidden_dims"] = (32, 32)
@@ -240,6 +242,7 @@ def main() -> None:
                "eval_cube_double": [], "offline_agents_cube_double": [], "eval_rounds": []}
     record = {"card": card, "backend": jax.default_backend(), "host_cpu_cores": os.cpu_count(),
               "date": datetime.date.today().isoformat(), "command": " ".join(["python"] + sys.argv), "quick": quick,
+              "xla_flags": os.environ.get("XLA_FLAGS", ""),
               "versions": {"jax": jax.__version__, "python": platform.python_version()}, "results": results}
 
     def write() -> None:

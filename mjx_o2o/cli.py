@@ -13,7 +13,7 @@ from typing import Optional
 
 import typer
 
-from mjx_o2o import compile_cache
+from mjx_o2o import compile_cache, xla_flags
 from mjx_o2o.agents import AGENTS, get_agent
 from mjx_o2o.train.config import RunConfig
 
@@ -117,6 +117,12 @@ def _parse_set(pairs: list[str]) -> dict:
     return values
 
 
+def _prepare_jax(physics: str | None = None) -> None:
+    """Before the command's first computation: the XLA flags that pay on a GPU, and the compile cache."""
+    xla_flags.apply(physics)
+    compile_cache.enable(physics)
+
+
 def train(
     seed: Optional[int] = typer.Option(None, "--seed", help="one seed: --seeds N (--seeds wins if both are given)"),
     agent_set: list[str] = typer.Option([], "--set", help="agent config override key=value (repeatable)"),
@@ -146,7 +152,7 @@ def train(
         values["seeds"] = (seed,)
     config = RunConfig.from_flags(**values)
     overrides, sweep = _hparam_values(config.agent, flags)
-    compile_cache.enable(config.physics)
+    _prepare_jax(config.physics)
     outputs = run_train(config, {**agent_overrides, **overrides}, sweep)
     if not is_main():
         return
@@ -185,7 +191,7 @@ def eval_run(
     from mjx_o2o.evaluate import evaluate_run, locate_run
 
     ref = locate_run(path, run)
-    compile_cache.enable(ref.flags["run"].get("physics"))
+    _prepare_jax(ref.flags["run"].get("physics"))
     row = evaluate_run(ref, sim=sim, episodes=episodes, workers=workers, step=step, deterministic=deterministic)
     typer.echo(f"{sim} step {row['step']}: success {row['success_rate']:.3f}, return {row['episode_return']:.2f}, "
                f"length {row['episode_length']:.1f} over {row['episodes']} episodes -> {row['results_file']}")
@@ -212,7 +218,7 @@ def data_generate(
     from mjx_o2o.data.datasets import data_dir
     from mjx_o2o.data.generate import generate_dataset
 
-    compile_cache.enable(physics)
+    _prepare_jax(physics)
     paths = generate_dataset(env, out or data_dir(), seed=seed, num_episodes=num_episodes,
                              steps_per_episode=steps_per_episode, overwrite=overwrite, backend=backend,
                              workers=workers, physics=physics, episodes_per_batch=episodes_per_batch)
@@ -254,7 +260,7 @@ def experts_train(
     from mjx_o2o.experts import experts_dir
     from mjx_o2o.train.experts import train_expert
 
-    compile_cache.enable()
+    _prepare_jax()
     try:
         dims = tuple(int(d) for d in hidden_dims.split(",") if d.strip())
     except ValueError:
