@@ -27,7 +27,11 @@ from mjx_o2o.agents.networks import polyak
 class BaseConfig:
     """The hyper-parameters every agent has, read by the shared code here and by the trainer. The defaults, the
     course's optimiser, batch, discount and target rate with two critics and layer-normed actors, serve every
-    agent; each agent's Config sets its own network widths."""
+    agent; each agent's Config sets its own network widths.
+
+    `eval_deterministic` (a class constant, not a hyper-parameter) is how the agent's reference scores it: with
+    the mean action (Gaussian actors, as the FQL code's temperature 0) or with sampled ones; --eval-deterministic
+    and --eval-stochastic override it."""
 
     hidden_dims: tuple[int, ...]
     lr: float = 3e-4
@@ -35,8 +39,11 @@ class BaseConfig:
     discount: float = 0.99
     tau: float = 0.005  # polyak rate of the target networks
     num_critics: int = 2
+    q_std_coef: float = 0.5  # ρ of the 'mean-std' ensemble reduction, mean − ρ·std (QAM's pessimistic backup)
     actor_layer_norm: bool = True
+    clip_grad_norm: float | None = None  # clip the gradient of all networks to this global norm before Adam
     sweepable: ClassVar[tuple[str, ...]] = ()
+    eval_deterministic: ClassVar[bool] = False
 
 
 @struct.dataclass
@@ -83,11 +90,17 @@ def create_state(config, params: dict, target_keys: tuple[str, ...], action_size
 
 
 def gradient_step(state: AgentState, loss_fn: Callable[[dict], tuple[jax.Array, dict]]) -> tuple[AgentState, dict]:
-    """One Adam step on the sum of all the agent's losses (their gradients touch disjoint networks)."""
+    """One Adam step on the sum of all the agent's losses (their gradients touch disjoint networks). With
+    `clip_grad_norm`, the gradient is first scaled down to that global norm, as QAM chains
+    `clip_by_global_norm` before Adam (a stateless step, so the optimiser state is Adam's alone); `grad_norm`
+    reports the norm before clipping."""
     (loss, metrics), grads = jax.value_and_grad(loss_fn, has_aux=True)(state.params)
+    grad_norm = optax.global_norm(grads)
+    if state.config.clip_grad_norm is not None:
+        grads, _ = optax.clip_by_global_norm(state.config.clip_grad_norm).update(grads, optax.EmptyState())
     updates, opt_state = make_optimizer(state.config.lr).update(grads, state.opt_state, state.params)
     params = optax.apply_updates(state.params, updates)
-    metrics = {**metrics, "total_loss": loss, "grad_norm": optax.global_norm(grads)}
+    metrics = {**metrics, "total_loss": loss, "grad_norm": grad_norm}
     return state.replace(params=params, opt_state=opt_state, step=state.step + 1), metrics
 
 
@@ -102,17 +115,22 @@ def td_target(batch: dict, discount: float, next_value: jax.Array) -> jax.Array:
 
 
 def ensemble_td_loss(qs: jax.Array, target_q: jax.Array) -> jax.Array:
-    """Σ_i E[(Q_i − y)²] over the critic ensemble (axis 0): the critic loss of the FQL paper's agents."""
+    """Σ_i E[(Q_i − y)²] over the critic ensemble (axis 0): the critic loss of the FQL paper's agents. QAM's code
+    averages over the ensemble; Adam's step does not depend on the scale (up to its ε), a clipped global norm
+    does (the critic's share of it)."""
     return jnp.sum(jnp.mean((qs - target_q) ** 2, axis=-1))
 
 
-def aggregate(qs: jax.Array, how: str) -> jax.Array:
-    """Reduce critic-ensemble outputs (axis 0): 'mean' (FQL, SAC+BC targets) or 'min' (IQL, QSM)."""
+def aggregate(qs: jax.Array, how: str, std_coef: float = 0.5) -> jax.Array:
+    """Reduce critic-ensemble outputs (axis 0): 'mean' (FQL, SAC+BC targets), 'min' (IQL, QSM) or 'mean-std',
+    mean − std_coef·std (QAM's pessimistic backup over its 10 critics)."""
     if how == "mean":
         return qs.mean(axis=0)
     if how == "min":
         return qs.min(axis=0)
-    raise ValueError(f"q_agg must be 'mean' or 'min', not {how!r}.")
+    if how == "mean-std":
+        return qs.mean(axis=0) - std_coef * qs.std(axis=0)
+    raise ValueError(f"q_agg must be 'mean', 'min' or 'mean-std', not {how!r}.")
 
 
 def config_from_dict(config_cls, values: dict):

@@ -10,7 +10,21 @@ the flow, as in the course's final-project handout and QAM's code: w = σ_z·z a
   own noise distribution, and π^z is judged at the same input w = σ_z z it feeds the flow.
 - π^z: SAC primal min E[β log π^z − mean_i Q^z_i(s, σ_z z)] (reparameterised); dual on β toward the target
   entropy −`target_entropy_scale`·|A|.
-Actions (acting and backups) come from the target flow π̄^BC, as QAM does.
+Actions (acting and backups) come from the target flow π̄^BC, as QAM does; it is scored with sampled latents, as
+QAM evaluates it.
+
+Deliberate deviations from QAM's code (agents/dsrl.py):
+- LayerNorm sits before the activation (Dense → LayerNorm → GELU) in every network, actors included, as the
+  course's document has it; QAM puts it after the activation, and in the critics only.
+- The target entropy is −0.5·|A| (`target_entropy_scale`), QAM's value; the course's text says −|A|.
+- Every latent critic Q^z_i regresses on the *mean* of the action critics at (s, π̄^BC(s, w)); QAM regresses
+  each Q^z_i on its own Q_i. The mean is the noise-space value the latent actor maximises (the mean of Q^z, as
+  QAM's actor), so each member is fitted to it directly rather than through a pairing of members.
+- The backup is the mean of two target critics (q_agg 'mean'), the FQL paper's setting; QAM backs up
+  mean − 0.5·std of 10 (q_agg 'mean-std', num_critics 10: docs/references.md).
+- The critic losses are summed over the ensemble (QAM averages them), the FQL paper's agents' loss, so every
+  agent here weighs its critics alike; Adam's step does not depend on a loss's scale (up to its ε), so the two
+  train alike.
 """
 
 from __future__ import annotations
@@ -33,6 +47,7 @@ class Config(BaseConfig):
     noise_scale: float = 1.0  # σ_z: latent action z ∈ [−1, 1]^|A| enters the flow as σ_z·z; QAM's on cube-double
     flow_steps: int = 10
     target_entropy_scale: float = 0.5  # target entropy = −scale·|A|: 0.5 as QAM's code; the course's text says 1.0
+    q_agg: str = "mean"  # the backup over target critics; 'mean-std' is QAM's pessimistic one
     init_entropy_coef: float = 1.0
     sweepable: ClassVar[tuple[str, ...]] = ("noise_scale",)
 
@@ -75,7 +90,8 @@ def update(state: AgentState, batch: dict, rng: jax.Array) -> tuple[AgentState, 
     next_latent, _ = tanh_gaussian_sample(*nets["latent_actor"].apply(state.params["latent_actor"], next_obs),
                                           next_rng)
     next_actions = _flow_actions(state, next_obs, noise_scale * next_latent)
-    next_q = aggregate(nets["critic"].apply(state.target_params["critic"], next_obs, next_actions), "mean")
+    next_q = aggregate(nets["critic"].apply(state.target_params["critic"], next_obs, next_actions), config.q_agg,
+                       config.q_std_coef)
     target_q = td_target(batch, config.discount, next_q)
 
     distill_noise = jax.random.normal(distill_rng, actions.shape)

@@ -3,6 +3,12 @@
 A flow-matching BC policy v(s, x, t) models the data; a one-step policy π_ω(s, z) is distilled from its 10-step
 Euler flow while maximising Q, so Q maximisation never backpropagates through the flow. The critic backs up
 the mean of the target ensemble at the clipped one-step action.
+
+Deliberate deviations from the FQL code (agents/fql.py), each its loss terms otherwise:
+- LayerNorm sits before the activation (Dense → LayerNorm → GELU) in every network, actors included, as the
+  course's document has it; the FQL code puts it after the activation, and in the critics only.
+- q_agg 'mean-std' (mean − ρ·std, QAM's pessimistic backup) applies to the backup only: the actor maximises the
+  ensemble mean, as QAM's FQL does.
 """
 
 from __future__ import annotations
@@ -61,7 +67,8 @@ def update(state: AgentState, batch: dict, rng: jax.Array) -> tuple[AgentState, 
     next_obs = batch["next_observations"]
     next_actions = _onestep_actions(state, state.params, next_obs, _noise(state, next_obs, next_rng))
     next_q = aggregate(nets["critic"].apply(state.target_params["critic"], next_obs, next_actions),
-                       config.q_agg)
+                       config.q_agg, config.q_std_coef)
+    actor_q_agg = "mean" if config.q_agg == "mean-std" else config.q_agg
     target_q = td_target(batch, config.discount, next_q)
 
     noise = jax.random.normal(noise_rng, actions.shape)
@@ -77,7 +84,7 @@ def update(state: AgentState, batch: dict, rng: jax.Array) -> tuple[AgentState, 
         onestep = nets["onestep"].apply(params["onestep"], obs, noise)
         distill_loss = jnp.mean((onestep - flow_actions) ** 2)
         q_pi = aggregate(nets["critic"].apply(jax.lax.stop_gradient(params["critic"]), obs,
-                                              jnp.clip(onestep, -1.0, 1.0)), config.q_agg)
+                                              jnp.clip(onestep, -1.0, 1.0)), actor_q_agg)
         q_loss = -q_pi.mean()
         if config.normalize_q_loss:
             q_loss = q_loss / jax.lax.stop_gradient(jnp.abs(q_pi).mean() + 1e-6)

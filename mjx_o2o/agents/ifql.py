@@ -6,6 +6,10 @@ draws `num_samples` candidates from its 10-step Euler flow and keeps the one wit
 course's final-project handout ("Offline-to-Online Reinforcement Learning") applies rejection sampling at test
 time; we use it for every action (evaluation and online collection), since the unfiltered BC flow is not the
 policy the critic describes.
+
+Deliberate deviation from the FQL code (agents/ifql.py), each its loss terms otherwise: LayerNorm sits before the
+activation (Dense → LayerNorm → GELU) in every network, the flow included, as the course's document has it; the
+FQL code puts it after the activation, and in the critic and value networks only.
 """
 
 from __future__ import annotations

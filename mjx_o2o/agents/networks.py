@@ -12,7 +12,8 @@ LOG_STD_MIN, LOG_STD_MAX = -5.0, 2.0
 
 
 class MLP(nn.Module):
-    """Dense → LayerNorm → activation per hidden layer (as the FQL reference code places it), linear output layer."""
+    """Dense → LayerNorm → activation per hidden layer (the course document's order; the FQL and QAM code apply
+    LayerNorm after the activation), linear output layer."""
 
     hidden_dims: Sequence[int]
     output_dim: int

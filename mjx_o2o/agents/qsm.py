@@ -11,7 +11,21 @@ action ã_t (QAM: score matching needs the field at the point the network sees; 
 the data action a instead, as the handout's text reads). The critic backs up min_i Q̄_i(s', a') with a' from the
 DDPM sampler (the handout's Algorithm 2). The noise schedule is the cosine schedule of Nichol & Dhariwal with
 s = 0.008 over T = `diffusion_steps` steps (the handout prints s = 0.08 and T = 1; the paper's s is 0.008 and
-t/T runs over the diffusion steps), or QAM's default 'vp'.
+t/T runs over the diffusion steps), or QAM's default 'vp'. The gradient of all networks is clipped to global
+norm 1 before Adam (`clip_grad_norm`), as QAM's optimiser does: ∇_a Q can be large early on, and the QSM target
+grows with it.
+
+Deliberate deviations from QAM's code (agents/dcgql.py, its QSM), each with the option that restores QAM's:
+- The sampler is the course's Algorithm 2: the DDPM posterior mean and posterior variance β̂_t, on the cosine
+  schedule. QAM jumps to the predicted clean action x̂_0 = (x_t − √(1 − ᾱ_t)·ε)/√ᾱ_t and adds √β_t·z, on its
+  'vp' schedule (`sampler="qam"`, `beta_schedule="vp"`).
+- The backup is the min over two target critics (q_agg 'min', the course's); QAM backs up mean − 0.5·std of 10
+  (q_agg 'mean-std', num_critics 10).
+- LayerNorm sits before the activation (Dense → LayerNorm → GELU) in every network, the ε-network included, as
+  the course's document has it; QAM's ε-network is an MLP with Mish activations and Fourier time features and
+  no LayerNorm, its critics put LayerNorm after the activation. No option restores these.
+- The critic loss is summed over the ensemble (QAM averages it); with the gradient clipped, this weighs the
+  critic's share of the norm more.
 """
 
 from __future__ import annotations
@@ -29,15 +43,20 @@ from mjx_o2o.agents.networks import Ensemble, VectorField
 
 COSINE_OFFSET = 0.008
 MAX_BETA = 0.999
+SAMPLERS = ("posterior", "qam")
 
 
 @dataclasses.dataclass(frozen=True)
 class Config(BaseConfig):
     hidden_dims: tuple[int, ...] = (512, 512, 512, 512)
-    inv_temp: float = 1.0  # η: the score is matched to η∇_a Q; QAM's on cube-double
+    # η: the score is matched to η∇_a Q. 1 is QAM's tuned value on cube-double (its other tasks mostly use 10);
+    # the course's grid {10, 30, 100} starts above it.
+    inv_temp: float = 1.0
     alpha: float = 10.0  # weight of the plain DDPM (BC) loss; QAM's on cube-double
+    clip_grad_norm: float | None = 1.0  # QAM's clip_by_global_norm(1.0) before Adam; None: no clipping
     diffusion_steps: int = 10  # T
     beta_schedule: str = "cosine"  # 'cosine' (the course's) or 'vp' (QAM's default)
+    sampler: str = "posterior"  # 'posterior' (the course's Algorithm 2) or 'qam' (jump to x̂_0, add √β_t·z)
     q_grad_at: str = "noisy"  # 'noisy' (∇Q at ã_t, QAM) or 'data' (∇Q at a)
     clip_sampler: bool = True  # clip each intermediate x_t to [−1, 1] while sampling
     q_agg: str = "min"  # critic backup over target Qs: 'min' as the course's
@@ -81,6 +100,8 @@ def _networks(config: Config, action_dim: int):
 
 def init(rng: jax.Array, obs_size: int, action_size: int, config: Config) -> AgentState:
     ddpm_schedule(config.beta_schedule, config.diffusion_steps)  # validates the name
+    if config.sampler not in SAMPLERS:
+        raise ValueError(f"sampler must be one of {', '.join(SAMPLERS)}, not {config.sampler!r}.")
     if config.q_grad_at not in ("noisy", "data"):
         raise ValueError(f"q_grad_at must be 'noisy' or 'data', not {config.q_grad_at!r}.")
     obs, act, t = example_inputs(obs_size, action_size)
@@ -95,7 +116,8 @@ def _eps(state: AgentState, eps_params, obs: jax.Array, x: jax.Array, t: jax.Arr
 
 
 def ddpm_sample(state: AgentState, eps_params, obs: jax.Array, rng: jax.Array) -> jax.Array:
-    """Seed Algorithm 2: x_T ~ N(0, I); x_{t−1} = (x_t − β_t/√(1 − ᾱ_t)·ε)/√α_t + √β̂_t·z, z = 0 at t = 1."""
+    """x_T ~ N(0, I), then T steps down to x_0, z = 0 at t = 1. 'posterior' (seed Algorithm 2):
+    x_{t−1} = (x_t − β_t/√(1 − ᾱ_t)·ε)/√α_t + √β̂_t·z; 'qam': x_{t−1} = (x_t − √(1 − ᾱ_t)·ε)/√ᾱ_t + √β_t·z."""
     config = state.config
     schedule = ddpm_schedule(config.beta_schedule, config.diffusion_steps)
     init_rng, step_rng = jax.random.split(rng)
@@ -104,9 +126,13 @@ def ddpm_sample(state: AgentState, eps_params, obs: jax.Array, rng: jax.Array) -
     def step(x, inputs):
         t, key = inputs
         eps = _eps(state, eps_params, obs, x, jnp.full(shape[:-1] + (1,), t, jnp.float32))
-        mean = (x - schedule.betas[t] / jnp.sqrt(1.0 - schedule.alpha_bars[t]) * eps) / jnp.sqrt(schedule.alphas[t])
         noise = jnp.where(t > 1, jax.random.normal(key, shape), 0.0)
-        x = mean + jnp.sqrt(schedule.posterior_variances[t]) * noise
+        if config.sampler == "qam":
+            clean = (x - jnp.sqrt(1.0 - schedule.alpha_bars[t]) * eps) / jnp.sqrt(schedule.alpha_bars[t])
+            x = clean + jnp.sqrt(schedule.betas[t]) * noise
+        else:
+            mean = (x - schedule.betas[t] / jnp.sqrt(1.0 - schedule.alpha_bars[t]) * eps) / jnp.sqrt(schedule.alphas[t])
+            x = mean + jnp.sqrt(schedule.posterior_variances[t]) * noise
         return (jnp.clip(x, -1.0, 1.0) if config.clip_sampler else x), None
 
     steps = jnp.arange(config.diffusion_steps, 0, -1)
@@ -130,7 +156,8 @@ def update(state: AgentState, batch: dict, rng: jax.Array) -> tuple[AgentState, 
     obs, actions, next_obs = batch["observations"], batch["actions"], batch["next_observations"]
 
     next_actions = ddpm_sample(state, state.params["eps"], next_obs, next_rng)
-    next_q = aggregate(nets["critic"].apply(state.target_params["critic"], next_obs, next_actions), config.q_agg)
+    next_q = aggregate(nets["critic"].apply(state.target_params["critic"], next_obs, next_actions), config.q_agg,
+                       config.q_std_coef)
     target_q = td_target(batch, config.discount, next_q)
 
     t = jax.random.randint(time_rng, actions.shape[:-1] + (1,), 1, config.diffusion_steps + 1)

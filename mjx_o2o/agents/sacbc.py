@@ -2,7 +2,12 @@
 
 SAC with a behaviour-cloning term and no entropy in the backup. The critic backs up the *mean* of the two target
 Qs at a' ~ π(s'); the actor maximises the mean Q, stays near the data action through α‖a − a^π‖²/|A|, and keeps
-entropy through a learned coefficient β tuned by dual descent toward the target entropy −|A|/2.
+entropy through a learned coefficient β tuned by dual descent toward the target entropy −|A|/2. It is scored
+with the mean action tanh(μ(s)), as the FQL code evaluates its Gaussian actors (temperature 0).
+
+Deliberate deviation from the FQL code (agents/sac.py with its BC term): LayerNorm sits before the activation
+(Dense → LayerNorm → GELU) in every network, the actor included, as the course's document has it; the FQL code
+puts it after the activation, and in the critics only.
 """
 
 from __future__ import annotations
@@ -26,6 +31,7 @@ class Config(BaseConfig):
     target_entropy_scale: float = 0.5  # target entropy = −scale·|A|
     init_entropy_coef: float = 1.0
     sweepable: ClassVar[tuple[str, ...]] = ("alpha",)
+    eval_deterministic: ClassVar[bool] = True
 
 
 def _networks(config: Config, action_dim: int):
@@ -50,7 +56,7 @@ def update(state: AgentState, batch: dict, rng: jax.Array) -> tuple[AgentState, 
     next_actions, _ = tanh_gaussian_sample(*nets["actor"].apply(state.params["actor"], batch["next_observations"]),
                                            next_rng)
     next_q = aggregate(nets["critic"].apply(state.target_params["critic"], batch["next_observations"], next_actions),
-                       config.q_agg)
+                       config.q_agg, config.q_std_coef)
     target_q = td_target(batch, config.discount, next_q)
 
     def loss_fn(params):

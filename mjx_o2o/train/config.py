@@ -38,22 +38,27 @@ class RunConfig:
                                  help="plus step 0 and the end of each phase")
     eval_episodes: int = setting(25, "--eval-episodes", "--num_eval_trajectories",
                                  help="episodes per evaluation, run in parallel")
-    eval_deterministic: bool = setting(False, "--eval-deterministic/--eval-stochastic",
-                                       help="evaluate with the mean action, or sampled ones as FQL and OGBench do")
+    eval_deterministic: bool | None = setting(None, "--eval-deterministic/--eval-stochastic",
+                                              help="evaluate with the mean action, or sampled ones (default: as the "
+                                                   "agent's reference: the mean for SAC+BC, sampled for the others)")
     eval_success: str = setting("final", "--eval-success",
                                 help="an episode's success: its final step's (final, OGBench's) or any step's (any)")
     save_interval: int = setting(100_000, "--save-interval", "--save_interval",
                                  help="steps between checkpoints (also at the phase change and the end)")
     num_envs: int = setting(1, "--num-envs", "--num_envs", help="parallel envs of the online phase")
     utd: float = setting(1, "--utd", help="gradient updates per online env transition (utd x --num-envs whole)")
+    start_training: int | None = setting(None, "--start-training", "--start_training",
+                                         help="online steps collected before the first online update (default: "
+                                              "enough that the buffer holds one batch; 0 with retained offline data)")
     random_steps: int = setting(0, "--random-steps",
                                 help="online steps with uniform-random actions and no updates first (SAC's seed steps)")
     # 1.3x the updates/s of an unroll of 1 on an H100 (docs/performance.md)
     scan_unroll: int = setting(4, "--scan-unroll", help="unroll of the scanned update loops (speed)")
     physics: str = setting("jax", "--physics", help='MJX backend: jax, or warp (MuJoCo Warp, cube envs, needs '
                                                     '`pip install "mujoco-mjx[warp]"`; ~25x the env-steps/s on a GPU)')
-    buffer_capacity: int = setting(1_000_000, "--replay-buffer-capacity", "--replay_buffer_capacity",
-                                   help="online buffer capacity")
+    buffer_capacity: int | None = setting(None, "--replay-buffer-capacity", "--replay_buffer_capacity",
+                                          help="online buffer capacity (default: the retained offline data plus "
+                                               "every online transition, so nothing is overwritten)")
     offline_data: int = setting(0, "--offline-data", "--offline_data",
                                 help="offline transitions copied into the online buffer (-1: all)")
     offline_ratio: float = setting(0.0, "--offline-ratio", "--offline_ratio",
@@ -118,6 +123,8 @@ class RunConfig:
              f"--eval-success must be one of {', '.join(SUCCESS_MODES)}, not {self.eval_success!r}"),
             (self.online_from is None or self.online_steps > 0,
              "--online-from starts the online phase from another run's offline one: give --online-steps > 0"),
+            (self.start_training is None or self.start_training >= 0, "--start-training must be a count >= 0"),
+            (self.buffer_capacity is None or self.buffer_capacity >= 1, "--replay-buffer-capacity must be positive"),
         ]
         problems = [message for ok, message in checks if not ok]
         if problems:
@@ -131,6 +138,42 @@ class RunConfig:
         return (f"--log-interval ({self.log_interval}) must be a multiple of --num-envs ({self.num_envs}): "
                 f"try --num-envs {' or '.join(map(str, below + above))}, or a --log-interval that --num-envs "
                 "divides and that divides the phase lengths")
+
+    def for_agent(self, agent_config, num_retained: int) -> RunConfig:
+        """This config with the settings whose default depends on the agent filled in (what flags.json records):
+        the evaluation's action mode, and --start-training; refused where the first online update would draw its
+        batch from fewer distinct transitions than it samples."""
+        from mjx_o2o.agents import get_agent
+
+        deterministic = self.eval_deterministic
+        if deterministic is None:
+            deterministic = get_agent(self.agent).Config.eval_deterministic
+        # rows each online batch samples from the online buffer (the rest, with --offline-ratio, from the dataset)
+        online_rows = agent_config.batch_size - int(round(self.offline_ratio * agent_config.batch_size))
+        start = self.start_training
+        if start is None:
+            start = max(0, online_rows - num_retained)
+        config = dataclasses.replace(self, eval_deterministic=deterministic, start_training=start)
+        if self.online_steps == 0:
+            return config
+        first = config.first_update_step
+        held = num_retained + max(first, self.wsrl_steps) + self.num_envs  # the iteration's own steps come first
+        given = f"--start-training {start}" + (" (the default: one batch)" if self.start_training is None else "")
+        if max(first, self.wsrl_steps) >= self.online_steps:
+            raise ValueError(f"{given}: the online phase ({self.online_steps} steps) would end "
+                             "before its first update; raise --online-steps, or retain offline data "
+                             "(--offline-data) so that fewer online steps fill a batch.")
+        if held < online_rows:
+            raise ValueError(f"{given}: the first online update would sample {online_rows} rows "
+                             f"from {held} transitions; give --start-training {online_rows - num_retained} or more, "
+                             "or retain offline data (--offline-data).")
+        return config
+
+    @property
+    def first_update_step(self) -> int:
+        """The online step (before the iteration's env steps) of the first online update: past --random-steps, and
+        once the buffer holds --start-training online transitions, counting the iteration's own."""
+        return max(self.random_steps, (self.start_training or 0) - self.num_envs, 0)
 
     @property
     def updates_per_iteration(self) -> int:

@@ -96,6 +96,8 @@ class Run:
         self.env_name = envs.canonical_name(config.env_name)
         self.config = dataclasses.replace(config, env_name=self.env_name)
         self.agent_config = configs.agent_config(config.agent, self.env_name, config.preset, agent_overrides)
+        if self.config.offline_data >= 0:  # refused before the dataset loads: retaining fewer rows never helps
+            self.config.for_agent(self.agent_config, self.config.offline_data)
         self._plan_runs(sweep or {})
         self._choose_dirs()  # before the dataset: a wrong --resume name is rejected before a long load or generation
         self.env = make_env(self.config, len(self.run_seeds))
@@ -106,6 +108,7 @@ class Run:
         else:  # an online phase alone, without offline data: no dataset to find, load or generate
             dataset, self.dataset_path, self.dataset_transitions = stand_in_dataset(self.env, 1), None, 0
         self.trainer = Trainer(self.config, get_agent(config.agent), self.agent_config, self.env, dataset)
+        self.config = self.trainer.config  # with the agent's defaults (evaluation mode, --start-training) filled in
         if config.online_from and not config.resume:
             self._check_offline_source(Path(config.online_from))
         self.writes_files = distributed.is_main()  # one process writes the run's files; all save checkpoints

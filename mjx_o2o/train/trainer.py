@@ -37,6 +37,20 @@ def retained_count(config: RunConfig, dataset_size: int) -> int:
     return dataset_size if config.offline_data == -1 else min(config.offline_data, dataset_size)
 
 
+def online_buffer_capacity(config: RunConfig, num_retained: int) -> int:
+    """Rows of the online buffer: the retained offline data and every online transition (what the phase can
+    write; the FQL code's 2M holds a 1M dataset and 1M steps), or --replay-buffer-capacity, refused where the
+    online steps would overwrite retained offline data (the oldest rows)."""
+    needed = max(config.num_envs, config.online_steps + num_retained)
+    if config.buffer_capacity is None:
+        return needed
+    if num_retained and num_retained + config.online_steps > config.buffer_capacity:
+        raise ValueError(f"--replay-buffer-capacity {config.buffer_capacity} holds {num_retained} retained offline "
+                         f"transitions and {config.online_steps} online steps only by overwriting the retained ones; "
+                         f"give --replay-buffer-capacity {needed} or more, or leave it unset.")
+    return max(config.num_envs, min(config.buffer_capacity, needed))
+
+
 def offline_updates(agent: ModuleType, agent_state: AgentState, rng: jax.Array, data: replay.ReplayBuffer,
                     batch_size: int, num_updates: int, unroll: int = 1):
     """`num_updates` agent updates on uniform batches of `data`, as one `lax.scan` (the offline phase's body);
@@ -63,17 +77,14 @@ class Trainer:
     """Builds and compiles the chunk functions for one config; `states` etc. carry a leading run axis."""
 
     def __init__(self, config: RunConfig, agent: ModuleType, agent_config, env: Env, dataset: dict[str, np.ndarray]):
+        self.num_retained = retained_count(config, len(dataset["observations"]))
+        self.buffer_capacity = online_buffer_capacity(config, self.num_retained)
+        config = config.for_agent(agent_config, self.num_retained)
         self.config, self.agent, self.agent_config, self.env = config, agent, agent_config, env
         self.train_env = wrap_for_training(env)
         self.eval_env = wrap_for_eval(env)
         self.dataset = dataset
         self.offline_buffer = replay.from_arrays(dataset)
-        self.num_retained = retained_count(config, len(dataset["observations"]))
-        self.buffer_capacity = max(config.num_envs, min(config.buffer_capacity,
-                                                        config.online_steps + self.num_retained))
-        if self.num_retained > self.buffer_capacity:
-            raise ValueError(f"--offline-data {self.num_retained} exceeds --replay-buffer-capacity "
-                             f"{config.buffer_capacity}; raise the capacity.")
         self.batch_size = agent_config.batch_size
         self.shard_axis, self.num_shards = None, None  # the axis spread over devices and their count: `shard`
         batched = lambda f, **kw: jax.jit(jax.vmap(f, in_axes=(0, None)), **kw)
@@ -169,7 +180,7 @@ class Trainer:
 
     def _online_chunk(self, run: RunState, offline_buffer: replay.ReplayBuffer, update: bool):
         num_envs, updates_per_iteration = self.config.num_envs, self.config.updates_per_iteration
-        random_steps = self.config.random_steps
+        random_steps, first_update_step = self.config.random_steps, self.config.first_update_step
 
         def updates(agent_state, buffer, rng):
             def update_step(agent_state, key):
@@ -193,11 +204,12 @@ class Trainer:
             next_state = self.train_env.step(run.env_state, actions)
             buffer = replay.insert(run.buffer, replay.step_transitions(run.env_state, actions, next_state))
             agent_state, metrics = run.agent, {}
-            if update and random_steps:
+            if update and first_update_step:  # no updates during the seed steps and --start-training
                 shapes = jax.eval_shape(updates, agent_state, buffer, update_rng)[1]
                 skip = lambda agent_state, *_: (agent_state, jax.tree.map(lambda s: jnp.zeros(s.shape, s.dtype),
                                                                           shapes))
-                agent_state, metrics = jax.lax.cond(seeding, skip, updates, agent_state, buffer, update_rng)
+                agent_state, metrics = jax.lax.cond(run.online_step < first_update_step, skip, updates, agent_state,
+                                                    buffer, update_rng)
             elif update:
                 agent_state, metrics = updates(agent_state, buffer, update_rng)
             metrics["online/episodes"] = next_state.done.sum()
