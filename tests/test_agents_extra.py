@@ -110,10 +110,11 @@ def test_ddpm_vp_schedule_and_unknown_name():
         qsm.ddpm_schedule("linear-ish", 10)
 
 
-@pytest.mark.parametrize("schedule", ("cosine", "vp"))
-def test_ddpm_sampler_recovers_a_point_mass(schedule, pointmass_batch, monkeypatch):
-    """With the exact ε of data concentrated at a₀, ε(x_t, t) = (x_t − √ᾱ_t a₀)/√(1 − ᾱ_t), Algorithm 2 lands on a₀."""
-    state = _init("qsm", pointmass_batch, beta_schedule=schedule, clip_sampler=False)
+@pytest.mark.parametrize("schedule, sampler", [("cosine", "posterior"), ("vp", "posterior"), ("vp", "qam")])
+def test_ddpm_sampler_recovers_a_point_mass(schedule, sampler, pointmass_batch, monkeypatch):
+    """With the exact ε of data concentrated at a₀, ε(x_t, t) = (x_t − √ᾱ_t a₀)/√(1 − ᾱ_t), Algorithm 2 and QAM's
+    sampler (x̂_0 from ε, then √β_t·z) land on a₀."""
+    state = _init("qsm", pointmass_batch, beta_schedule=schedule, sampler=sampler, clip_sampler=False)
     alpha_bars = qsm.ddpm_schedule(schedule, 10).alpha_bars
     target = jnp.array([0.3, -0.6])
 

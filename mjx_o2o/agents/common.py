@@ -41,7 +41,7 @@ class BaseConfig:
     num_critics: int = 2
     q_std_coef: float = 0.5  # ρ of the 'mean-std' ensemble reduction, mean − ρ·std (QAM's pessimistic backup)
     actor_layer_norm: bool = True
-    clip_grad_norm: float | None = None  # clip the gradient of all networks to this global norm before Adam
+    clip_grad_norm: float = 0.0  # clip the gradient of all networks to this global norm before Adam; 0: no clipping
     sweepable: ClassVar[tuple[str, ...]] = ()
     eval_deterministic: ClassVar[bool] = False
 
@@ -96,7 +96,7 @@ def gradient_step(state: AgentState, loss_fn: Callable[[dict], tuple[jax.Array, 
     reports the norm before clipping."""
     (loss, metrics), grads = jax.value_and_grad(loss_fn, has_aux=True)(state.params)
     grad_norm = optax.global_norm(grads)
-    if state.config.clip_grad_norm is not None:
+    if state.config.clip_grad_norm > 0:
         grads, _ = optax.clip_by_global_norm(state.config.clip_grad_norm).update(grads, optax.EmptyState())
     updates, opt_state = make_optimizer(state.config.lr).update(grads, state.opt_state, state.params)
     params = optax.apply_updates(state.params, updates)

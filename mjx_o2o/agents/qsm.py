@@ -53,7 +53,7 @@ class Config(BaseConfig):
     # the course's grid {10, 30, 100} starts above it.
     inv_temp: float = 1.0
     alpha: float = 10.0  # weight of the plain DDPM (BC) loss; QAM's on cube-double
-    clip_grad_norm: float | None = 1.0  # QAM's clip_by_global_norm(1.0) before Adam; None: no clipping
+    clip_grad_norm: float = 1.0  # QAM's clip_by_global_norm(1.0) before Adam; 0: no clipping
     diffusion_steps: int = 10  # T
     beta_schedule: str = "cosine"  # 'cosine' (the course's) or 'vp' (QAM's default)
     sampler: str = "posterior"  # 'posterior' (the course's Algorithm 2) or 'qam' (jump to x̂_0, add √β_t·z)
