@@ -5,7 +5,6 @@ phase never overwrites, and QAM's backup and sampler as config values."""
 from __future__ import annotations
 
 import dataclasses
-import json
 import types
 
 import jax
@@ -30,7 +29,7 @@ def _run_config(tmp_path, **given):
 
 def test_sacbc_is_scored_with_its_mean_action_and_flags_json_says_so(tmp_path, monkeypatch):
     """The evaluation asks SAC+BC for tanh(mean) (the FQL code's temperature 0), FQL for samples; the flag
-    overrides the agent's mode, and flags.json records the mode used."""
+    overrides the agent's mode, and flags.json records the mode used (traced, not compiled: the mode is static)."""
     modes = []
 
     def recording(act):
@@ -45,10 +44,10 @@ def test_sacbc_is_scored_with_its_mean_action_and_flags_json_says_so(tmp_path, m
     for name, agent, given in [("sacbc", "sacbc", {}), ("fql", "fql", {}),
                                ("sacbc-sampled", "sacbc", {"eval_deterministic": False})]:
         modes.clear()
-        run = Run(_run_config(tmp_path, agent=agent, run_name=name, offline_steps=0, online_steps=0, **given))
-        run.run()
-        flags = json.loads((run.run_dirs[0] / "flags.json").read_text())
-        recorded[name] = (set(modes), flags["run"]["eval_deterministic"])
+        run = Run(_run_config(tmp_path, agent=agent, run_name=name, **given))
+        states = jax.eval_shape(run.trainer.init_states, np.zeros(1, np.int32))
+        jax.eval_shape(run.trainer.evaluate, states.agent, jax.random.split(jax.random.PRNGKey(0), 1))
+        recorded[name] = (set(modes), run._flags()["run"]["eval_deterministic"])
     assert recorded == {"sacbc": ({True}, True), "fql": ({False}, False), "sacbc-sampled": ({False}, False)}
 
 
@@ -70,13 +69,13 @@ def test_the_first_online_update_draws_from_a_buffer_holding_a_batch(pointmass_d
         return {**sample(buffer, rng, batch_size), "buffer_rows": jnp.broadcast_to(buffer.size, (batch_size,))}
 
     def update(state, batch, rng):
-        state, metrics = fql.update(state, {k: v for k, v in batch.items() if k != "buffer_rows"}, rng)
+        state, metrics = sacbc.update(state, {k: v for k, v in batch.items() if k != "buffer_rows"}, rng)
         return state, {**metrics, "buffer_rows": batch["buffer_rows"].min().astype(jnp.float32)}
 
     monkeypatch.setattr(replay, "sample", sample_with_rows)
-    agent = types.SimpleNamespace(init=fql.init, act=fql.act, update=update)
+    agent = types.SimpleNamespace(init=sacbc.init, act=sacbc.act, update=update)
     config = RunConfig.from_flags(preset="test", env_name="pointmass", offline_steps=0, online_steps=500)
-    agent_config = configs.agent_config("fql", "pointmass", preset="test")
+    agent_config = configs.agent_config("sacbc", "pointmass", preset="test")
     trainer = Trainer(config, agent, agent_config, envs.make("pointmass"), pointmass_dataset[0])
     states = trainer.init_states([0])
     states, metrics = trainer.online_chunk(states, trainer.offline_buffer)

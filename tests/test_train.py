@@ -80,11 +80,12 @@ def test_outputs_written(fql_run):
 
 
 def test_online_phase_collects_every_transition(fql_run):
-    """4 envs × 250 iterations = the 1000 online transitions, each followed by utd × 4 updates."""
+    """4 envs × 250 iterations = the 1000 online transitions, each followed by utd × 4 updates once the buffer
+    holds a batch (64 rows: the first 15 iterations collect 60 transitions and make no update)."""
     run, _ = fql_run
     state = _final_state(run)
     assert int(state.online_step[0]) == 1000 and int(state.buffer.size[0]) == 1000
-    assert int(state.agent.step[0]) == 8000 + 1000
+    assert run.config.start_training == 64 and int(state.agent.step[0]) == 8000 + 1000 - 60
     episode_ends = np.asarray(state.buffer.data["terminals"][0, :1000])
     masks = np.asarray(state.buffer.data["masks"][0, :1000])
     assert episode_ends.sum() >= 4 and np.all(masks[episode_ends == 0] == 1)
