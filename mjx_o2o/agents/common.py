@@ -115,9 +115,9 @@ def td_target(batch: dict, discount: float, next_value: jax.Array) -> jax.Array:
 
 
 def ensemble_td_loss(qs: jax.Array, target_q: jax.Array) -> jax.Array:
-    """Σ_i E[(Q_i − y)²] over the critic ensemble (axis 0): the critic loss of the FQL paper's agents. QAM's code
-    averages over the ensemble; Adam's step does not depend on the scale (up to its ε), a clipped global norm
-    does (the critic's share of it)."""
+    """Σ_i E[(Q_i − y)²] over the critic ensemble (axis 0), as the FQL code's IFQL sums its two critics' losses;
+    its FQL and SAC and QAM's agents average over the ensemble instead. Adam's step does not depend on a loss's
+    scale (up to its ε), so both train alike; a clipped global norm does (the critic's share of it)."""
     return jnp.sum(jnp.mean((qs - target_q) ** 2, axis=-1))
 
 

@@ -22,9 +22,8 @@ Deliberate deviations from QAM's code (agents/dsrl.py):
   QAM's actor), so each member is fitted to it directly rather than through a pairing of members.
 - The backup is the mean of two target critics (q_agg 'mean'), the FQL paper's setting; QAM backs up
   mean − 0.5·std of 10 (q_agg 'mean-std', num_critics 10: docs/references.md).
-- The critic losses are summed over the ensemble (QAM averages them), the FQL paper's agents' loss, so every
-  agent here weighs its critics alike; Adam's step does not depend on a loss's scale (up to its ε), so the two
-  train alike.
+- The critic losses are summed over the ensemble (QAM averages them), so every agent here weighs its critics
+  the same way; Adam's step does not depend on a loss's scale (up to its ε), so the two train alike.
 """
 
 from __future__ import annotations

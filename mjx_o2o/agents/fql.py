@@ -7,6 +7,8 @@ the mean of the target ensemble at the clipped one-step action.
 Deliberate deviations from the FQL code (agents/fql.py), each its loss terms otherwise:
 - LayerNorm sits before the activation (Dense → LayerNorm → GELU) in every network, actors included, as the
   course's document has it; the FQL code puts it after the activation, and in the critics only.
+- The critic loss is summed over the ensemble, the FQL code averages it: Adam's step does not depend on a loss's
+  scale (up to its ε), so the two train alike, and every agent here weighs its critics the same way.
 - q_agg 'mean-std' (mean − ρ·std, QAM's pessimistic backup) applies to the backup only: the actor maximises the
   ensemble mean, as QAM's FQL does.
 """

@@ -5,9 +5,11 @@ Qs at a' ~ π(s'); the actor maximises the mean Q, stays near the data action th
 entropy through a learned coefficient β tuned by dual descent toward the target entropy −|A|/2. It is scored
 with the mean action tanh(μ(s)), as the FQL code evaluates its Gaussian actors (temperature 0).
 
-Deliberate deviation from the FQL code (agents/sac.py with its BC term): LayerNorm sits before the activation
-(Dense → LayerNorm → GELU) in every network, the actor included, as the course's document has it; the FQL code
-puts it after the activation, and in the critics only.
+Deliberate deviations from the FQL code (agents/sac.py with its BC term):
+- LayerNorm sits before the activation (Dense → LayerNorm → GELU) in every network, the actor included, as the
+  course's document has it; the FQL code puts it after the activation, and in the critics only.
+- The critic loss is summed over the ensemble, the FQL code averages it: Adam's step does not depend on a loss's
+  scale (up to its ε), so the two train alike, and every agent here weighs its critics the same way.
 """
 
 from __future__ import annotations
