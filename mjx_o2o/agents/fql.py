@@ -4,7 +4,7 @@ A flow-matching BC policy v(s, x, t) models the data; a one-step policy π_ω(s,
 Euler flow while maximising Q, so Q maximisation never backpropagates through the flow. The critic backs up
 the mean of the target ensemble at the clipped one-step action.
 
-Deliberate deviations from the FQL code (agents/fql.py), each its loss terms otherwise:
+Deliberate deviations from the FQL code (agents/fql.py), faithful otherwise in every loss term:
 - LayerNorm sits before the activation (Dense → LayerNorm → GELU) in every network, actors included, as the
   course's document has it; the FQL code puts it after the activation, and in the critics only.
 - The critic loss is summed over the ensemble, the FQL code averages it: Adam's step does not depend on a loss's

@@ -7,9 +7,10 @@ course's final-project handout ("Offline-to-Online Reinforcement Learning") appl
 time; we use it for every action (evaluation and online collection), since the unfiltered BC flow is not the
 policy the critic describes.
 
-Deliberate deviation from the FQL code (agents/ifql.py), each its loss terms otherwise: LayerNorm sits before the
-activation (Dense → LayerNorm → GELU) in every network, the flow included, as the course's document has it; the
-FQL code puts it after the activation, and in the critic and value networks only.
+Deliberate deviation from the FQL code (agents/ifql.py), faithful otherwise in every loss term (its critic loss
+is summed over the two critics, as ours): LayerNorm sits before the activation (Dense → LayerNorm → GELU) in every
+network, the flow included, as the course's document has it; the FQL code puts it after the activation, and in
+the critic and value networks only.
 """
 
 from __future__ import annotations
