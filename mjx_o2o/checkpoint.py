@@ -3,6 +3,7 @@ counters) plus a JSON record of the phase and the flags, so `--resume` continues
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -12,6 +13,11 @@ import orbax.checkpoint as ocp
 
 class CheckpointError(RuntimeError):
     """A checkpoint is missing, corrupt, or belongs to a different configuration."""
+
+
+class StorageError(CheckpointError):
+    """A run's checkpoint or log could not be written (a full disk, a vanished directory); the message names the
+    last complete checkpoint, which `--resume` goes on from."""
 
 
 def _is_stored(leaf) -> bool:
@@ -42,26 +48,63 @@ class Checkpointer:
             self.directory, options=ocp.CheckpointManagerOptions(max_to_keep=max_to_keep, create=True))
 
     def save(self, step: int, state: Any, meta: dict) -> None:
-        self._manager.save(step, args=ocp.args.Composite(state=ocp.args.StandardSave(_stored_leaves(state)),
-                                                         meta=ocp.args.JsonSave(meta)), force=True)
-        self._manager.wait_until_finished()
+        """Orbax writes the step into a temporary folder and renames it when complete, so a save that fails (or a
+        process killed mid-save) leaves the steps before it as they were."""
+        try:
+            self._manager.save(step, args=ocp.args.Composite(state=ocp.args.StandardSave(_stored_leaves(state)),
+                                                             meta=ocp.args.JsonSave(meta)), force=True)
+            self._manager.wait_until_finished()
+        except Exception as err:  # OSError from Python's writes, other types from tensorstore's
+            raise StorageError(f"Checkpoint step {step} could not be written to {self.directory} "
+                               f"({_first_line(err)}); {self.last_complete()}.") from err
 
     def latest_step(self) -> int | None:
         return self._manager.latest_step()
 
+    def last_complete(self) -> str:
+        """Where the run can go on from, in words, for a message about a failed write: read from the directory,
+        which may have changed under the manager (or vanished)."""
+        steps = sorted(int(p.name) for p in self.directory.iterdir() if p.is_dir() and p.name.isdigit()) \
+            if self.directory.is_dir() else []
+        if not steps:
+            return f"no complete checkpoint in {self.directory}, so start the run again"
+        return (f"the last complete checkpoint is step {steps[-1]} in {self.directory}: fix the cause and continue "
+                f"with the same flags and --resume --run-name {self.directory.name}")
+
     def restore(self, like: Any, step: int | None = None) -> tuple[Any, dict]:
-        """Restore into the structure of `like` (a freshly initialised run state of the same config)."""
-        step = self.latest_step() if step is None else step
-        if step is None:
+        """Restore into the structure of `like` (a freshly initialised run state of the same config). Without a
+        `step`, the latest checkpoint that restores: a corrupt or half-written latest one (a copy cut short, a
+        disk that filled) gives way to the one before it, with a warning, and is deleted so the run can write
+        its step again."""
+        if step is not None:
+            return self._restore_step(like, step)
+        steps = sorted(self._manager.all_steps(), reverse=True)
+        if not steps:
             raise CheckpointError(f"No checkpoint in {self.directory}; start without --resume.")
+        try:
+            return self._restore_step(like, steps[0])
+        except CheckpointError as latest_error:
+            for previous in steps[1:]:
+                try:
+                    restored = self._restore_step(like, previous)
+                except CheckpointError:
+                    continue
+                print(f"warning: checkpoint step {steps[0]} in {self.directory} cannot be restored "
+                      f"({_first_line(latest_error.__cause__ or latest_error)}); going on from step {previous}, the previous "
+                      "complete one, and deleting the steps after it.", file=sys.stderr)
+                for bad in steps[:steps.index(previous)]:
+                    self._manager.delete(bad)
+                return restored
+            raise
+
+    def _restore_step(self, like: Any, step: int) -> tuple[Any, dict]:
         abstract = [_restore_target(x) for x in _stored_leaves(like)]
         try:
             restored = self._manager.restore(step, args=ocp.args.Composite(
                 state=ocp.args.StandardRestore(abstract), meta=ocp.args.JsonRestore()))
         except Exception as err:  # orbax raises many types for truncated files and mismatched trees
             raise CheckpointError(
-                f"Checkpoint {self.directory}/{step} cannot be restored ({type(err).__name__}: "
-                f"{str(err).splitlines()[0][:200]}); it is corrupt or from another configuration. Resume with the "
+                f"Checkpoint {self.directory}/{step} cannot be restored ({_first_line(err)}); it is corrupt or from another configuration. Resume with the "
                 "flags it was made with, or start a new run without --resume.") from err
         leaves, treedef = jax.tree.flatten(like)
         stored = iter(restored["state"])
@@ -70,3 +113,8 @@ class Checkpointer:
 
     def close(self) -> None:
         self._manager.close()
+
+
+def _first_line(err: BaseException) -> str:
+    lines = str(err).splitlines()
+    return f"{type(err).__name__}: {lines[0][:200] if lines else ''}"

@@ -12,12 +12,14 @@ from pathlib import Path
 
 import jax
 import numpy as np
+from filelock import FileLock
+from filelock import Timeout as LockTimeout
 
 import configs
 import envs
 from mjx_o2o import __version__, distributed
 from mjx_o2o.agents import get_agent
-from mjx_o2o.checkpoint import Checkpointer, CheckpointError
+from mjx_o2o.checkpoint import Checkpointer, CheckpointError, StorageError
 from mjx_o2o.data.datasets import load_for_env, stand_in_dataset
 from mjx_o2o.logging import read_rows, write_json
 from mjx_o2o.train.config import RunConfig
@@ -32,6 +34,7 @@ RESUME_IGNORED = ("resume", "progress", "time_limit_s", "run_name", "online_from
 # What an online phase started from another run's offline phase (--online-from) must share with that run: the
 # rest (online steps, envs, O2O options, evaluation) is the new run's own.
 OFFLINE_PHASE_SETTINGS = ("env_name", "agent", "offline_steps", "log_interval", "scan_unroll")
+LOCK_FILE = "run.lock"  # in the checkpoint dir, held by the session that runs it
 
 
 @dataclasses.dataclass
@@ -109,8 +112,7 @@ class Run:
         if config.online_from and not config.resume:
             self._check_offline_source(Path(config.online_from))
         self.writes_files = distributed.is_main()  # one process writes the run's files; all save checkpoints
-        for d in self.run_dirs if self.writes_files else ():  # after the dataset: a failed load leaves no empty dirs
-            d.mkdir(parents=True, exist_ok=True)
+        self._claim_dirs()  # after the dataset: a failed load leaves no empty dirs
 
     @property
     def reads_offline_data(self) -> bool:
@@ -136,23 +138,55 @@ class Run:
 
     # --- directories and records -------------------------------------------------------------------------------
     def _choose_dirs(self) -> None:
-        """The run's name and its directories' paths; `__init__` creates them once the dataset has loaded."""
-        root = Path(self.config.exp_dir) / self.config.run_group / self.env_name
-        ckpt_root = Path(self.config.checkpoint_dir) / self.config.run_group / self.env_name
-        numbered = lambda index: self.config.name if index == 1 else f"{self.config.name}-{index}"
-        taken = lambda n: (ckpt_root / n).exists() or any((root / f"{n}_{label}").exists() for label in self.labels)
-        index = 1
-        if self.config.resume:
-            if not taken(self.config.name):
-                raise CheckpointError(f"--resume: no run named {self.config.name!r} in {root}; drop --resume to "
-                                      "start it.")
-        else:
-            while taken(numbered(index)):
-                index += 1
-        name = numbered(distributed.from_main(index))  # process 0's view of the directories names it everywhere
+        """Where the run's directories go, and a `--resume` of a run that is not there rejected; `_claim_dirs`
+        names and makes them once the dataset has loaded."""
+        self._exp_root = Path(self.config.exp_dir) / self.config.run_group / self.env_name
+        self._checkpoint_root = Path(self.config.checkpoint_dir) / self.config.run_group / self.env_name
+        if self.config.resume and not self._taken(self.config.name):
+            raise CheckpointError(f"--resume: no run named {self.config.name!r} in {self._exp_root}; drop --resume "
+                                  "to start it.")
+
+    def _numbered(self, index: int) -> str:
+        return self.config.name if index == 1 else f"{self.config.name}-{index}"
+
+    def _taken(self, name: str) -> bool:
+        return (self._checkpoint_root / name).exists() or any(
+            (self._exp_root / f"{name}_{label}").exists() for label in self.labels)
+
+    def _claim_dirs(self) -> None:
+        """The run's name and directories, claimed for this session: two runs started at once with one name never
+        write into the same files. A new run takes the first free name by creating its checkpoint dir (an atomic
+        step that only one of them wins; the other takes the next name), and the session holds that dir's lock, so a
+        `--resume` of a run still going (or a second `--resume` of one) is refused."""
+        index, self._lock = 1, None
+        if self.writes_files:
+            index = self._create_free_checkpoint_dir() if not self.config.resume else 1
+            checkpoint_dir = self._checkpoint_root / self._numbered(index)
+            checkpoint_dir.mkdir(parents=True, exist_ok=True)  # a resumed run may have logs and no checkpoint yet
+            self._lock = FileLock(checkpoint_dir / LOCK_FILE, timeout=0, thread_local=False)
+            try:
+                self._lock.acquire()
+            except LockTimeout:
+                raise CheckpointError(f"--resume: run {self.config.name!r} is in use by another process (it holds "
+                                      f"{self._lock.lock_file}); wait for it to end, or start a new run without "
+                                      "--resume.") from None
+        name = self._numbered(distributed.from_main(index))  # process 0's view of the directories names it everywhere
         self.name = name
-        self.run_dirs = [root / f"{name}_{label}" for label in self.labels]
-        self.checkpoint_dir = ckpt_root / name
+        self.run_dirs = [self._exp_root / f"{name}_{label}" for label in self.labels]
+        self.checkpoint_dir = self._checkpoint_root / name
+        for d in self.run_dirs if self.writes_files else ():
+            d.mkdir(parents=True, exist_ok=True)
+
+    def _create_free_checkpoint_dir(self) -> int:
+        index = 1
+        while True:
+            if not self._taken(self._numbered(index)):
+                try:
+                    (self._checkpoint_root / self._numbered(index)).mkdir(parents=True)
+                    return index
+                except FileExistsError:  # another run took the name since it was free
+                    pass
+            index += 1
 
     def _flags(self) -> dict:
         return {"run": dataclasses.asdict(self.config), "agent": dataclasses.asdict(self.agent_config),
@@ -223,7 +257,19 @@ class Run:
     # --- the run -------------------------------------------------------------------------------------------------
     def run(self, stop_after: int | None = None) -> RunOutputs:
         """Run to the end, or return after the first checkpoint at or past step `stop_after` (a preemption), or
-        before a chunk that would pass `--time-limit-s` (checkpointed there, so `--resume` goes on from it)."""
+        before a chunk that would pass `--time-limit-s` (checkpointed there, so `--resume` goes on from it). A log
+        that cannot be written (a full disk, a vanished run dir) ends the run with the last complete checkpoint."""
+        try:
+            return self._run(stop_after)
+        except OSError as err:
+            where = f"{err.filename}: " if err.filename else ""
+            raise StorageError(f"{where}{err.strerror or err} ({type(err).__name__}); "
+                               f"{self._checkpointer.last_complete()}.") from err
+        finally:
+            if self._lock is not None:
+                self._lock.release()
+
+    def _run(self, stop_after: int | None) -> RunOutputs:
         cfg, trainer = self.config, self.trainer
         states, bridged = self._begin(stop_after)
         if sum(_steps(states)) == 0:
