@@ -89,9 +89,10 @@ class Checkpointer:
                     restored = self._restore_step(like, previous)
                 except CheckpointError:
                     continue
-                print(f"warning: checkpoint step {steps[0]} in {self.directory} cannot be restored "
-                      f"({_first_line(latest_error.__cause__ or latest_error)}); going on from step {previous}, the previous "
-                      "complete one, and deleting the steps after it.", file=sys.stderr)
+                cause = _first_line(latest_error.__cause__ or latest_error)
+                print(f"warning: checkpoint step {steps[0]} in {self.directory} cannot be restored ({cause}); going "
+                      f"on from step {previous}, the previous complete one, and deleting the steps after it.",
+                      file=sys.stderr)
                 for bad in steps[:steps.index(previous)]:
                     self._manager.delete(bad)
                 return restored
@@ -104,8 +105,9 @@ class Checkpointer:
                 state=ocp.args.StandardRestore(abstract), meta=ocp.args.JsonRestore()))
         except Exception as err:  # orbax raises many types for truncated files and mismatched trees
             raise CheckpointError(
-                f"Checkpoint {self.directory}/{step} cannot be restored ({_first_line(err)}); it is corrupt or from another configuration. Resume with the "
-                "flags it was made with, or start a new run without --resume.") from err
+                f"Checkpoint {self.directory}/{step} cannot be restored ({_first_line(err)}); it is corrupt or from "
+                "another configuration. Resume with the flags it was made with, or start a new run without "
+                "--resume.") from err
         leaves, treedef = jax.tree.flatten(like)
         stored = iter(restored["state"])
         leaves = [next(stored) if _is_stored(x) else x for x in leaves]

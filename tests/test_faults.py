@@ -12,6 +12,7 @@ from pathlib import Path
 
 import jax
 import numpy as np
+import orbax.checkpoint as ocp
 import pytest
 from orbax.checkpoint._src.handlers.json_checkpoint_handler import JsonCheckpointHandler
 
@@ -35,8 +36,16 @@ def _config(**given) -> RunConfig:
     return RunConfig.from_flags(**{**FLAGS, **given})
 
 
-def _final_state(run: Run):
-    return Checkpointer(run.checkpoint_dir).restore(run.trainer.init_states(run.run_seeds))[0]
+def _final_leaves(checkpoint_dir: Path) -> list[np.ndarray]:
+    """Every array of the run state in the run's last checkpoint (the final step's), read as stored: without a
+    state to restore into, which would cost the env's tracing once more."""
+    assert checkpoint_steps(checkpoint_dir)[-1] == FLAGS["offline_steps"] + FLAGS["online_steps"]
+    manager = ocp.CheckpointManager(checkpoint_dir.absolute())
+    try:
+        stored = manager.restore(manager.latest_step(), args=ocp.args.Composite(state=ocp.args.StandardRestore()))
+    finally:
+        manager.close()
+    return [np.asarray(x) for x in jax.tree.leaves(stored["state"])]
 
 
 def _eval_log(run: Run) -> list[str]:
@@ -54,16 +63,16 @@ def uninterrupted(tmp_path_factory):
     try:
         run = Run(_config())
         run.run()
-        return tmp, _final_state(run), _eval_log(run)
+        return tmp, _final_leaves(run.checkpoint_dir), _eval_log(run)
     finally:
         os.chdir(cwd)
 
 
 def _assert_same_as_uninterrupted(run: Run, uninterrupted) -> None:
-    _, state, eval_log = uninterrupted
-    got = _final_state(run)
-    assert int(got.online_step[0]) == FLAGS["online_steps"]
-    for expected, leaf in zip(jax.tree.leaves(state), jax.tree.leaves(got)):
+    _, leaves, eval_log = uninterrupted
+    got = _final_leaves(run.checkpoint_dir)
+    assert len(got) == len(leaves)
+    for expected, leaf in zip(leaves, got):
         np.testing.assert_array_equal(expected, leaf)
     assert _eval_log(run) == eval_log
 
@@ -115,10 +124,15 @@ def _train_in_cli(monkeypatch, capsys, tmp_path) -> list[str]:
 
 
 def _assert_intact(checkpoint_dir: Path, steps: list[int]) -> None:
-    """Only the complete checkpoints are there, and the latest restores (no warning, no fallback)."""
+    """Only the complete checkpoints are there, and the latest reads back whole."""
     assert checkpoint_steps(checkpoint_dir) == steps
-    run = Run(_config(resume=True))
-    assert int(_final_state(run).offline_step[0]) == steps[-1]
+    manager = ocp.CheckpointManager(checkpoint_dir.absolute())
+    try:
+        restored = manager.restore(steps[-1], args=ocp.args.Composite(state=ocp.args.StandardRestore(),
+                                                                      meta=ocp.args.JsonRestore()))
+    finally:
+        manager.close()
+    assert restored["meta"]["bridged"] is False and jax.tree.leaves(restored["state"])
 
 
 def test_a_full_disk_ends_the_run_in_one_line_keeping_the_last_checkpoint(tmp_path, monkeypatch, capsys):
@@ -133,8 +147,6 @@ def test_a_full_disk_ends_the_run_in_one_line_keeping_the_last_checkpoint(tmp_pa
     (error,) = _train_in_cli(monkeypatch, capsys, tmp_path)
     assert "Checkpoint step 1000 could not be written" in error and "No space left on device" in error
     assert "the last complete checkpoint is step 500" in error and "--resume --run-name sacbc" in error
-    monkeypatch.undo()
-    monkeypatch.chdir(tmp_path)
     (checkpoint_dir,) = tmp_path.glob("ckpt/*/*/sacbc")
     _assert_intact(checkpoint_dir, [500])
 

@@ -155,9 +155,10 @@ def test_resume_is_bit_for_bit(tmp_path):
     del meta["flags"]["run"]["physics"]  # a checkpoint from before the setting existed
     meta_file.write_text(json.dumps(meta))
     Run(_config(tmp_path / "b", resume=True, **settings)).run()
-    for item in (latest / "state").iterdir():
-        if item.is_dir():
-            shutil.rmtree(item)
+    for step_dir in (p for p in resumed.checkpoint_dir.iterdir() if p.name.isdigit()):  # none to fall back to
+        for item in (step_dir / "state").iterdir():
+            if item.is_dir():
+                shutil.rmtree(item)
     with pytest.raises(CheckpointError, match="corrupt or from another configuration"):
         Run(_config(tmp_path / "b", resume=True, **settings)).run()
 
