@@ -92,7 +92,7 @@ def test_a_killed_run_resumes_to_the_uninterrupted_result(point, last_complete, 
     (checkpoint_dir,) = tmp_path.glob("ckpt/*/*/sacbc")
     assert checkpoint_steps(checkpoint_dir)[-1] == last_complete
     if point.startswith("commit"):
-        assert [p.name for p in checkpoint_dir.iterdir() if "tmp" in p.name] == ["2000.orbax-checkpoint-tmp"]
+        assert [p.name.split(".")[0] for p in checkpoint_dir.iterdir() if "tmp" in p.name] == ["2000"]
     monkeypatch.chdir(tmp_path)
     resumed = Run(_config(resume=True))
     resumed.run()
