@@ -20,6 +20,17 @@ class StorageError(CheckpointError):
     last complete checkpoint, which `--resume` goes on from."""
 
 
+def last_complete(directory: Path) -> str:
+    """Where a run can go on from, in words, for a message about a failed write: read from the directory, which
+    may have changed under Orbax's manager (or vanished)."""
+    steps = sorted(int(p.name) for p in directory.iterdir() if p.is_dir() and p.name.isdigit()) \
+        if directory.is_dir() else []
+    if not steps:
+        return f"no complete checkpoint in {directory}, so start the run again"
+    return (f"the last complete checkpoint is step {steps[-1]} in {directory}: fix the cause and continue with the "
+            f"same flags and --resume --run-name {directory.name}")
+
+
 def _is_stored(leaf) -> bool:
     return getattr(leaf, "size", 1) > 0
 
@@ -56,20 +67,10 @@ class Checkpointer:
             self._manager.wait_until_finished()
         except Exception as err:  # OSError from Python's writes, other types from tensorstore's
             raise StorageError(f"Checkpoint step {step} could not be written to {self.directory} "
-                               f"({_first_line(err)}); {self.last_complete()}.") from err
+                               f"({_first_line(err)}); {last_complete(self.directory)}.") from err
 
     def latest_step(self) -> int | None:
         return self._manager.latest_step()
-
-    def last_complete(self) -> str:
-        """Where the run can go on from, in words, for a message about a failed write: read from the directory,
-        which may have changed under the manager (or vanished)."""
-        steps = sorted(int(p.name) for p in self.directory.iterdir() if p.is_dir() and p.name.isdigit()) \
-            if self.directory.is_dir() else []
-        if not steps:
-            return f"no complete checkpoint in {self.directory}, so start the run again"
-        return (f"the last complete checkpoint is step {steps[-1]} in {self.directory}: fix the cause and continue "
-                f"with the same flags and --resume --run-name {self.directory.name}")
 
     def restore(self, like: Any, step: int | None = None) -> tuple[Any, dict]:
         """Restore into the structure of `like` (a freshly initialised run state of the same config). Without a

@@ -18,8 +18,8 @@ from orbax.checkpoint._src.handlers.json_checkpoint_handler import JsonCheckpoin
 
 from mjx_o2o import cli
 from mjx_o2o.checkpoint import Checkpointer, CheckpointError
-from mjx_o2o.train.config import RunConfig
 from mjx_o2o.train import run as run_module
+from mjx_o2o.train.config import RunConfig
 from mjx_o2o.train.run import Run
 from mjx_o2o.train.run_dirs import checkpoint_steps
 

@@ -19,7 +19,7 @@ import configs
 import envs
 from mjx_o2o import __version__, distributed
 from mjx_o2o.agents import get_agent
-from mjx_o2o.checkpoint import Checkpointer, CheckpointError, StorageError
+from mjx_o2o.checkpoint import Checkpointer, CheckpointError, StorageError, last_complete
 from mjx_o2o.data.datasets import load_for_env, stand_in_dataset
 from mjx_o2o.logging import read_rows, write_json
 from mjx_o2o.train.config import RunConfig
@@ -264,7 +264,7 @@ class Run:
         except OSError as err:
             where = f"{err.filename}: " if err.filename else ""
             raise StorageError(f"{where}{err.strerror or err} ({type(err).__name__}); "
-                               f"{self._checkpointer.last_complete()}.") from err
+                               f"{last_complete(self.checkpoint_dir)}.") from err
         finally:
             if self._lock is not None:
                 self._lock.release()
