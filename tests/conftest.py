@@ -52,3 +52,14 @@ def run_benchmark():
         return subprocess.run([sys.executable, str(BENCHMARKS / script), *map(str, args)], capture_output=True,
                               text=True)
     return run
+
+
+def pytest_collection_modifyitems(items):
+    """Under `--dist loadgroup` (the README's test command), the tests that share a module- or session-scoped
+    fixture of their own module (a compiled env, a trained run) run on one worker, so it is built once, not once
+    per worker; the other tests spread over the workers one by one."""
+    for item in items:
+        module = item.nodeid.split("::")[0]
+        if any(defs[-1].scope in ("module", "session") and defs[-1].baseid == module
+               for defs in item._fixtureinfo.name2fixturedefs.values()):
+            item.add_marker(pytest.mark.xdist_group(module))
