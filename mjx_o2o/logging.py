@@ -1,9 +1,11 @@
-"""CSV logs (`train.csv`, `eval.csv`) with the course's column names, and JSON records of a run."""
+"""CSV logs (`train.csv`, `eval.csv`) with the course's column names, JSON records of a run, and the check that
+their directories can be written."""
 
 from __future__ import annotations
 
 import csv
 import json
+import os
 from pathlib import Path
 
 
@@ -48,3 +50,16 @@ def read_rows(path: Path) -> list[dict]:
 
 def write_json(path: Path, value: dict) -> None:
     path.write_text(json.dumps(value, indent=2, sort_keys=True, default=str))
+
+
+def check_writable(path: Path, fix: str) -> None:
+    """Refuse, in one line ending in `fix`, a directory that cannot be made or written: checked on its nearest
+    existing ancestor before any work, so that a bad directory is not found by a PermissionError after a long
+    dataset load."""
+    existing = Path(path).absolute()
+    while not existing.exists():
+        existing = existing.parent
+    if not existing.is_dir():
+        raise ValueError(f"{path} cannot be made: {existing} is a file, not a directory; {fix}.")
+    if not os.access(existing, os.W_OK | os.X_OK):
+        raise ValueError(f"{path} cannot be written: no write permission in {existing}; {fix}.")

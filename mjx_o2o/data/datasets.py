@@ -15,6 +15,7 @@ import numpy as np
 
 ACTION_CLIP = 1.0 - 1e-5
 REQUIRED_KEYS = ("observations", "actions", "terminals")
+ARRAY_DIMS = {"observations": 2, "actions": 2, "qpos": 2, "qvel": 2, "terminals": 1}
 OGBENCH_DATA_DIR = Path("~/.ogbench/data").expanduser()
 
 
@@ -42,11 +43,12 @@ def read_npz(path: str | Path) -> dict[str, np.ndarray]:
     lengths = {k: len(v) for k, v in raw.items()}
     if len(set(lengths.values())) != 1:
         raise DatasetError(f"Dataset {path} has arrays of different lengths {lengths}; the file is corrupt.")
-    if raw["observations"].ndim != 2 or raw["actions"].ndim != 2:
-        raise DatasetError(f"Dataset {path}: observations and actions must be 2-D, got "
-                           f"{raw['observations'].shape} and {raw['actions'].shape}.")
-    for key in ("observations", "actions"):
-        if not np.isfinite(raw[key]).all():
+    for key, ndim in ARRAY_DIMS.items():
+        if key in raw and raw[key].ndim != ndim:
+            raise DatasetError(f"Dataset {path}: {key} must be {ndim}-D (one row per step), got shape "
+                               f"{raw[key].shape}; it is not in OGBench's format, regenerate it.")
+    for key, values in raw.items():
+        if np.issubdtype(values.dtype, np.floating) and not np.isfinite(values).all():
             raise DatasetError(f"Dataset {path}: {key} holds NaN or inf values; regenerate the file.")
     if not raw["terminals"][-1]:
         raise DatasetError(f"Dataset {path}: the last step is not marked terminal; the file is truncated.")
@@ -80,7 +82,8 @@ def to_transitions(raw: dict[str, np.ndarray], compact: bool = False) -> dict[st
 def relabel(dataset: dict[str, np.ndarray], env, chunk: int = 65536) -> dict[str, np.ndarray]:
     """Singletask rewards and masks (= 1 − success) from the env's own success function on each state's qpos."""
     if "qpos" not in dataset:
-        raise DatasetError("Singletask relabelling needs 'qpos' in the dataset; this file has none.")
+        raise DatasetError("Singletask relabelling needs 'qpos' in the dataset, and this file has none; give a "
+                           "dataset with qpos (`mjx-o2o data generate` writes it).")
     score = jax.jit(jax.vmap(env.reward_and_success))
     qpos = dataset["qpos"]
     pieces = [score(jnp.asarray(qpos[i:i + chunk])) for i in range(0, len(qpos), chunk)]
@@ -90,10 +93,31 @@ def relabel(dataset: dict[str, np.ndarray], env, chunk: int = 65536) -> dict[str
 
 
 def check_matches_env(dataset: dict[str, np.ndarray], env, path: str | Path) -> None:
+    """The widths the env gives and takes, and the qpos its relabelling reads: checked before relabelling, so that
+    a file of another env is refused by name, not by a shape error inside the env's reward."""
     obs_dim, act_dim = dataset["observations"].shape[-1], dataset["actions"].shape[-1]
     if (obs_dim, act_dim) != (env.observation_size, env.action_size):
         raise DatasetError(f"Dataset {path} has obs/action dims {obs_dim}/{act_dim} but the env expects "
                            f"{env.observation_size}/{env.action_size}; it belongs to another env.")
+    if "qpos" not in dataset:
+        raise DatasetError(f"Dataset {path} has no qpos, which the env's singletask rewards are computed from; give "
+                           "a dataset with qpos (`mjx-o2o data generate` writes it).")
+
+
+def check_batch_fits(transitions: int, batch_size: int, path: str | Path) -> None:
+    if batch_size > transitions:
+        raise DatasetError(f"The batch size ({batch_size}) exceeds the {transitions} transitions of dataset {path}; "
+                           f"give --set batch_size={transitions} or less, or a larger dataset.")
+
+
+def check_can_generate(env_name: str, dataset_path: str | Path | None) -> None:
+    """Where `load_for_env` would generate the dataset (none given, none cached), the data dir must be writable:
+    refused before the env is built rather than by a PermissionError after the episodes are collected."""
+    from envs.registry import parse
+    from mjx_o2o.logging import check_writable
+
+    if dataset_path is None and find_dataset(parse(env_name)[0].dataset_name) is None:
+        check_writable(data_dir(), "set $MJX_O2O_DATA to a writable directory or pass --dataset-path")
 
 
 def find_dataset(dataset_name: str) -> Path | None:
@@ -115,9 +139,11 @@ def stand_in_dataset(env, size: int) -> dict[str, np.ndarray]:
 
 
 def load_for_env(env_name: str, env, dataset_path: str | Path | None = None, seed: int = 0,
-                 generate_if_missing: bool = True, physics: str = "jax") -> tuple[dict[str, np.ndarray], Path]:
+                 generate_if_missing: bool = True, physics: str = "jax",
+                 batch_size: int | None = None) -> tuple[dict[str, np.ndarray], Path]:
     """The relabelled training transitions for `env_name`: from `dataset_path`, the caches, or generated (with
-    MJX's `physics` backend)."""
+    MJX's `physics` backend). The file is checked against the env and against `batch_size` (a training batch
+    drawn from it) before relabelling compiles anything."""
     from envs.registry import parse
     from mjx_o2o.data.generate import generate_dataset
 
@@ -130,6 +156,9 @@ def load_for_env(env_name: str, env, dataset_path: str | Path | None = None, see
                                    f"`mjx-o2o data generate --env {spec.dataset_name}`.")
             backend = "auto" if physics == "jax" else "mjx"  # the run's backend generates too
             dataset_path = generate_dataset(env_name, data_dir(), seed=seed, backend=backend, physics=physics)[0]
-    dataset = relabel(to_transitions(read_npz(dataset_path)), env)
-    check_matches_env(dataset, env, dataset_path)
-    return dataset, Path(dataset_path)
+    raw = read_npz(dataset_path)
+    check_matches_env(raw, env, dataset_path)
+    transitions = to_transitions(raw)
+    if batch_size is not None:
+        check_batch_fits(len(transitions["observations"]), batch_size, dataset_path)
+    return relabel(transitions, env), Path(dataset_path)

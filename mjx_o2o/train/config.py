@@ -89,8 +89,23 @@ class RunConfig:
         from envs.registry import PHYSICS
         from mjx_o2o.rollout import SUCCESS_MODES
 
+        # counts and ratios first: the checks below divide by them, and a negative one would get their messages
+        counts = [
+            (self.log_interval > 0, f"--log-interval ({self.log_interval}) must be positive"),
+            (self.offline_steps >= 0, f"--offline-steps ({self.offline_steps}) must be >= 0 (0: no offline phase)"),
+            (self.online_steps >= 0, f"--online-steps ({self.online_steps}) must be >= 0 (0: no online phase)"),
+            (self.num_envs >= 1, f"--num-envs ({self.num_envs}) must be at least 1"),
+            (self.utd > 0, f"--utd ({self.utd:g}) must be positive"),
+            (self.eval_interval > 0, f"--eval-interval ({self.eval_interval}) must be positive"),
+            (self.save_interval > 0, f"--save-interval ({self.save_interval}) must be positive"),
+            (self.eval_episodes > 0, f"--eval-episodes ({self.eval_episodes}) must be positive"),
+            (self.buffer_capacity > 0, f"--replay-buffer-capacity ({self.buffer_capacity}) must be positive"),
+            (0.0 <= self.offline_ratio < 1.0, f"--offline-ratio ({self.offline_ratio:g}) must lie in [0, 1)"),
+        ]
+        problems = [message for ok, message in counts if not ok]
+        if problems:
+            raise ValueError("; ".join(problems) + ".")
         checks = [
-            (self.log_interval > 0, "--log-interval must be positive"),
             (self.offline_steps % self.log_interval == 0, "--offline-steps must be a multiple of --log-interval"),
             (self.online_steps % self.log_interval == 0, "--online-steps must be a multiple of --log-interval"),
             (self.eval_interval % self.log_interval == 0, "--eval-interval must be a multiple of --log-interval"),
@@ -100,10 +115,8 @@ class RunConfig:
             (self.wsrl_steps <= self.online_steps,
              f"--wsrl-steps ({self.wsrl_steps}) exceeds --online-steps ({self.online_steps}): the warm-up would "
              "take the whole online phase, which then makes no update"),
-            (0.0 <= self.offline_ratio < 1.0, "--offline-ratio must lie in [0, 1)"),
             (self.offline_data >= -1, "--offline-data must be -1 (all) or a count >= 0"),
             (len(self.seeds) == len(set(self.seeds)) and self.seeds, "--seeds must be distinct and non-empty"),
-            (self.eval_episodes > 0, "--eval-episodes must be positive"),
             (self.scan_unroll >= 1, "--scan-unroll must be at least 1"),
             (self.time_limit_s is None or self.time_limit_s > 0, "--time-limit-s must be positive"),
             (self.physics in PHYSICS, f"--physics must be one of {', '.join(PHYSICS)}, not {self.physics!r}"),

@@ -18,8 +18,8 @@ import envs
 from mjx_o2o import __version__, distributed
 from mjx_o2o.agents import get_agent
 from mjx_o2o.checkpoint import Checkpointer, CheckpointError
-from mjx_o2o.data.datasets import load_for_env, stand_in_dataset
-from mjx_o2o.logging import read_rows, write_json
+from mjx_o2o.data.datasets import check_can_generate, load_for_env, stand_in_dataset
+from mjx_o2o.logging import check_writable, read_rows, write_json
 from mjx_o2o.train.config import RunConfig
 from mjx_o2o.train.progress import Progress, RunReport, run_rows
 from mjx_o2o.train.run_dirs import (EvalError, RunRef, build_trainer, checkpoint_meta, checkpoint_steps, eval_key,
@@ -98,10 +98,17 @@ class Run:
         self.agent_config = configs.agent_config(config.agent, self.env_name, config.preset, agent_overrides)
         self._plan_runs(sweep or {})
         self._choose_dirs()  # before the dataset: a wrong --resume name is rejected before a long load or generation
+        check_writable(self.run_dirs[0].parent, "give --exp-dir a directory you can write in")
+        check_writable(self.checkpoint_dir, "give --checkpoint-dir a directory you can write in")
+        if self.reads_offline_data:
+            check_can_generate(self.env_name, self.config.dataset_path)
         self.env = make_env(self.config, len(self.run_seeds))
+        if config.resume:
+            self._check_resumable_before_load()
         if self.reads_offline_data:
             dataset, self.dataset_path = load_for_env(self.env_name, self.env, self.config.dataset_path,
-                                                      physics=self.config.physics)
+                                                      physics=self.config.physics,
+                                                      batch_size=self.agent_config.batch_size)
             self.dataset_transitions = len(dataset["observations"])
         else:  # an online phase alone, without offline data: no dataset to find, load or generate
             dataset, self.dataset_path, self.dataset_transitions = stand_in_dataset(self.env, 1), None, 0
@@ -159,6 +166,7 @@ class Run:
                 "run_name": self.name, "runs": self.labels,
                 "dataset_path": self.dataset_path and str(self.dataset_path),  # None: the run read no dataset
                 "dataset_transitions": self.dataset_transitions, "version": __version__, "jax": jax.__version__,
+                "observation_size": self.env.observation_size, "action_size": self.env.action_size,
                 "device": str(jax.devices()[0].device_kind), "host": platform.node()}
 
     def _differing_settings(self, flags: dict, compared) -> list[str]:
@@ -173,7 +181,24 @@ class Run:
                         _jsonable(now[k]) != _jsonable(saved.get(k)))
         if flags.get("runs") != self.labels:
             differ.append("seeds/sweep")
+        # the env's widths shape every network and buffer (recorded since checkpoints named them)
+        for size in ("observation_size", "action_size"):
+            if flags.get(size, getattr(self.env, size)) != getattr(self.env, size):
+                differ.append(size)
         return differ
+
+    def _check_resumable_before_load(self) -> None:
+        """--resume: the latest checkpoint's settings are this run's, checked on its recorded flags before the
+        dataset loads (a network size that differs would otherwise surface as a failed restore, after the load). A
+        checkpoint whose record cannot be read is left to the restore, which names the damage."""
+        steps = checkpoint_steps(self.checkpoint_dir) if self.checkpoint_dir.is_dir() else []
+        if not steps:
+            raise CheckpointError(f"No checkpoint in {self.checkpoint_dir}; start without --resume.")
+        try:
+            meta = checkpoint_meta(self.checkpoint_dir, steps[-1])
+        except Exception:  # noqa: BLE001 - orbax raises many types for a damaged record
+            return
+        self._check_resumable(meta)
 
     def _check_resumable(self, meta: dict) -> None:
         differ = self._differing_settings(meta["flags"], lambda k: k not in RESUME_IGNORED)
@@ -296,7 +321,7 @@ class Run:
         elapsed = self._clock.last_chunk_s = time.perf_counter() - t
         self._clock.add("offline_s" if phase == "offline" else "online_s", elapsed)
         step = sum(_steps(states))
-        self._check_finite(metrics, step - self.config.log_interval)
+        self._check_finite(metrics, step - self.config.log_interval, 1 if phase == "offline" else self.config.num_envs)
         self._progress(step, self._chunk_report(metrics, phase, self.config.log_interval / elapsed))
         return states
 
@@ -334,6 +359,10 @@ class Run:
         # the keys as host values, which jit may place on any mesh
         keys = np.asarray(jax.vmap(lambda seed: eval_key(seed, offline + online))(np.asarray(self.run_seeds)))
         results = distributed.to_host(self.trainer.evaluate(states.agent, keys))
+        for name, values in results.items():
+            bad = ~np.isfinite(values)
+            if bad.any():
+                self._stop_nonfinite(name, f"in the evaluation at step {offline + online}", np.argwhere(bad)[0][0])
         self._clock.last_eval_s = time.perf_counter() - t
         self._clock.add("eval_s", self._clock.last_eval_s)
         metrics = {"phase": phase, "offline_step": offline, "online_step": online,
@@ -395,15 +424,24 @@ class Run:
                                                 for i, count in zip(runs, counts)]
         return report
 
-    def _check_finite(self, metrics: dict, first_step: int) -> None:
-        for name, values in metrics.items():
-            bad = ~np.isfinite(values)
-            if bad.any():
-                run, offset = np.argwhere(bad)[0][:2]
-                raise FloatingPointError(
-                    f"{name} became NaN/inf at step {first_step + int(offset) + 1} in run {self.labels[run]}; "
-                    f"the last good checkpoint is step {self._checkpointer.latest_step()} in {self.checkpoint_dir}. "
-                    "Lower the learning rate or alpha, or check the dataset.")
+    def _check_finite(self, metrics: dict, first_step: int, steps_per_row: int) -> None:
+        """A chunk's losses, and the actions, observations and rewards it collected online (`online/finite`,
+        popped), must be finite; each metric has a row per update (offline) or per step of all envs (online)."""
+        finite = metrics.pop("online/finite", None)
+        bad = {name: ~np.isfinite(values) for name, values in metrics.items()}
+        if finite is not None:
+            bad["the collected actions, observations or rewards"] = ~finite
+        for name, where in bad.items():
+            if where.any():
+                run, row = np.argwhere(where)[0][:2]
+                self._stop_nonfinite(name, f"at step {first_step + (int(row) + 1) * steps_per_row}", run)
+
+    def _stop_nonfinite(self, name: str, when: str, run: int) -> None:
+        """Stop the run naming what became NaN/inf, when, in which run, and the checkpoint to go back to."""
+        raise FloatingPointError(
+            f"{name} became NaN/inf {when} in run {self.labels[int(run)]}; the last good checkpoint is step "
+            f"{self._checkpointer.latest_step()} in {self.checkpoint_dir}. Lower the learning rate or alpha, or "
+            "check the dataset.")
 
 
 def _steps(states: RunState) -> tuple[int, int]:

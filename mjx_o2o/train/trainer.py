@@ -200,6 +200,9 @@ class Trainer:
                 agent_state, metrics = jax.lax.cond(seeding, skip, updates, agent_state, buffer, update_rng)
             elif update:
                 agent_state, metrics = updates(agent_state, buffer, update_rng)
+            # the warm-up makes no update, so its NaN guard is on what it collects
+            metrics["online/finite"] = (jnp.isfinite(actions).all() & jnp.isfinite(next_state.obs).all()
+                                        & jnp.isfinite(next_state.reward).all())
             metrics["online/episodes"] = next_state.done.sum()
             metrics["online/successes"] = (next_state.done * self._episode_success(next_state)).sum()
             run = run.replace(agent=agent_state, buffer=buffer, env_state=next_state, rng=rng,
