@@ -6,6 +6,7 @@ import re
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 from typer.testing import CliRunner
 
@@ -142,3 +143,99 @@ def test_cluster_flags_need_each_other(monkeypatch, args, message):
     result = CliRunner().invoke(cli.app, ["train", "--agent", "fql", "--env", "pointmass", *args])
     assert result.exit_code != 0
     assert message in result.output + str(result.exception)
+
+
+def _pointmass_npz(path, episodes=2, steps=10, **changes):
+    """A small point-mass dataset in OGBench's format (observation = qpos, qvel), with `changes` applied."""
+    rng = np.random.default_rng(0)
+    qpos, qvel = rng.uniform(-1, 1, (episodes * steps, 2)), rng.uniform(-1, 1, (episodes * steps, 2))
+    arrays = dict(observations=np.concatenate([qpos, qvel], -1), actions=rng.uniform(-1, 1, (episodes * steps, 2)),
+                  terminals=np.tile(np.arange(steps) == steps - 1, episodes).astype(np.float32), qpos=qpos, qvel=qvel)
+    arrays.update(changes)
+    np.savez(path, **{k: v for k, v in arrays.items() if v is not None})
+    return path
+
+
+def _checkpoint_made_with(tmp_path, agent_overrides=(), **recorded):
+    """A checkpoint of run `fql` whose record says it ran with the base flags below, `agent_overrides` and
+    `recorded` flags (observation_size, ...): the settings a --resume compares, without training it."""
+    import configs
+    import envs
+    from mjx_o2o.checkpoint import Checkpointer
+
+    env_name = envs.canonical_name("pointmass")
+    run = RunConfig.from_flags(preset="test", agent="fql", env_name=env_name, progress=False,
+                               exp_dir=str(tmp_path / "exp"), checkpoint_dir=str(tmp_path / "ckpt"),
+                               dataset_path=str(tmp_path / "data.npz"))
+    agent = configs.agent_config("fql", env_name, "test", dict(agent_overrides))
+    flags = {"run": dataclasses.asdict(run), "agent": dataclasses.asdict(agent), "runs": ["seed0"],
+             "observation_size": 4, "action_size": 2, **recorded}
+    checkpointer = Checkpointer(tmp_path / "ckpt" / "default" / env_name / "fql")
+    checkpointer.save(500, {"step": np.zeros(1)}, {"flags": flags, "bridged": False})
+    checkpointer.close()
+
+
+def _files(root):
+    return sorted(str(p.relative_to(root)) for p in root.rglob("*"))
+
+
+@pytest.mark.parametrize("args, setup, message", [
+    (["--offline-steps", "-500"], None, "--offline-steps (-500) must be >= 0"),
+    (["--online-steps", "-500"], None, "--online-steps (-500) must be >= 0"),
+    (["--log-interval", "0"], None, "--log-interval (0) must be positive"),
+    (["--num-envs", "0"], None, "--num-envs (0) must be at least 1"),
+    (["--num-envs", "-4"], None, "--num-envs (-4) must be at least 1"),
+    (["--utd", "0"], None, "--utd (0) must be positive"),
+    (["--utd", "-1"], None, "--utd (-1) must be positive"),
+    (["--eval-interval", "0"], None, "--eval-interval (0) must be positive"),
+    (["--save-interval", "0"], None, "--save-interval (0) must be positive"),
+    (["--eval-episodes", "0"], None, "--eval-episodes (0) must be positive"),
+    (["--offline-ratio", "-0.1"], None, "--offline-ratio (-0.1) must lie in [0, 1)"),
+    (["--offline-ratio", "1.5"], None, "--offline-ratio (1.5) must lie in [0, 1)"),
+    (["--set", "batch_size=64"], None, "batch size (64) exceeds the 18 transitions of dataset"),
+    (["--exp-dir", "{tmp}/a-file/exp"], "file", "a-file is a file, not a directory; give --exp-dir"),
+    (["--checkpoint-dir", "{tmp}/a-file/ckpt"], "file", "a-file is a file, not a directory; give --checkpoint-dir"),
+    ([], "no-data-dir", "a-file is a file, not a directory; set $MJX_O2O_DATA"),
+    (["--resume", "--run-name", "fql", "--set", "hidden_dims=(32,32)"], "checkpoint",
+     "made with other values of ['agent.hidden_dims']"),
+    (["--resume", "--run-name", "fql", "--set", "num_critics=4"], "checkpoint",
+     "made with other values of ['agent.num_critics']"),
+    (["--resume", "--run-name", "fql"], "checkpoint-obs5", "made with other values of ['observation_size']"),
+    ([], dict(observations=np.zeros((20, 4, 1))), "observations must be 2-D"),
+    ([], dict(qpos=np.full((20, 2), np.inf)), "qpos holds NaN or inf values"),
+    ([], dict(qpos=None), "has no qpos"),
+    ([], dict(observations=np.zeros((20, 5))), "obs/action dims 5/2 but the env expects 4/2"),
+])
+def test_bad_input_is_refused_before_any_work(args, setup, message, tmp_path, monkeypatch, capsys):
+    """Each bad setting, directory, resume or dataset ends the command with one `error:` line naming it, before
+    the dataset is relabelled, generated or trained on (a compile), and leaves no file or directory behind."""
+    def reached(what):
+        def fail(*_, **__):
+            raise AssertionError(f"a refused command reached {what}")
+        return fail
+
+    monkeypatch.setattr("mjx_o2o.data.datasets.relabel", reached("the relabelling"))
+    monkeypatch.setattr("mjx_o2o.data.generate.generate_dataset", reached("generation"))
+    monkeypatch.setattr("mjx_o2o.train.run.Trainer", reached("the trainer"))
+    monkeypatch.setattr("mjx_o2o.data.datasets.OGBENCH_DATA_DIR", tmp_path / "ogbench")
+    monkeypatch.setenv("MJX_O2O_DATA", str(tmp_path / "data"))
+    (tmp_path / "a-file").write_text("")
+    _pointmass_npz(tmp_path / "data.npz", **(setup if isinstance(setup, dict) else {}))
+    if setup == "no-data-dir":
+        monkeypatch.setenv("MJX_O2O_DATA", str(tmp_path / "a-file" / "data"))
+    if setup in ("checkpoint", "checkpoint-obs5"):
+        _checkpoint_made_with(tmp_path, **({"observation_size": 5} if setup == "checkpoint-obs5" else {}))
+    # the small file, except where the run's default dataset is to be found or generated
+    given = [] if setup == "no-data-dir" else ["--dataset-path", str(tmp_path / "data.npz")]
+    given += [arg.format(tmp=tmp_path) for arg in args]
+    before = _files(tmp_path)
+    monkeypatch.setattr(sys, "argv", ["mjx-o2o", "train", "--agent", "fql", "--env", "pointmass", "--preset", "test",
+                                      "--no-progress", "--exp-dir", str(tmp_path / "exp"), "--checkpoint-dir",
+                                      str(tmp_path / "ckpt"), *given])
+    with pytest.raises(SystemExit) as stop:
+        cli.main()
+    err = capsys.readouterr().err
+    errors = [line for line in err.splitlines() if line.startswith("error:")]
+    assert stop.value.code == 2 and len(errors) == 1 and "Traceback" not in err, err
+    assert message in errors[0]
+    assert _files(tmp_path) == before
