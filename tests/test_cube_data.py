@@ -334,10 +334,13 @@ def test_cli_generates_reference_data_and_refuses_to_overwrite(tmp_path):
     assert isinstance(again.exception, FileExistsError) and "--overwrite" in str(again.exception)
 
 
-def test_auto_backend_uses_the_cheap_one_for_the_machine():
+def test_auto_backend_uses_the_cheap_one_for_the_machine(monkeypatch):
+    """The machine is set for each case, so the suite means the same on a GPU host."""
     from mjx_o2o.data.generate import resolve_backend
 
-    assert jax.default_backend() == "cpu"
+    monkeypatch.setattr(jax, "default_backend", lambda: "cpu")
     assert resolve_backend("auto", "cube-double") == "ogbench-cpu"  # C MuJoCo beats MJX on a CPU
     assert resolve_backend("auto", "pointmass") == "mjx"  # no ogbench collector for it
     assert resolve_backend("mjx", "cube-single") == "mjx"
+    monkeypatch.setattr(jax, "default_backend", lambda: "gpu")
+    assert resolve_backend("auto", "cube-double") == "mjx"  # MJX's batched episodes on an accelerator

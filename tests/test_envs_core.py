@@ -97,8 +97,10 @@ def test_auto_reset_samples_fresh_states_and_keeps_final_obs(pointmass):
         state = step(state, jnp.ones((8, 2)))
     assert np.all(np.asarray(state.done) == 1.0) and np.all(np.asarray(state.info["truncation"]) == 1.0)
     assert np.all(np.asarray(state.info["steps"]) == 0)  # restarted
-    expected_final = np.asarray(step(before, jnp.ones((8, 2))).info["final_obs"])
-    np.testing.assert_allclose(state.info["final_obs"], expected_final)
+    # the observation the last step reached before the auto-reset replaced it: the bare env's step, unwrapped
+    reached = jax.jit(jax.vmap(pointmass.step))(before, jnp.ones((8, 2))).obs
+    np.testing.assert_allclose(state.info["final_obs"], reached)
+    assert not np.allclose(state.info["final_obs"], state.obs)  # and not the fresh state's
     assert not np.allclose(state.obs, first_obs)  # a fresh sample, not the first state again
     low, high, _ = (np.asarray(v) for v in TASKS[1])
     assert np.all(np.asarray(state.obs)[:, :2] >= low - 1e-6) and np.all(np.asarray(state.obs)[:, :2] <= high + 1e-6)

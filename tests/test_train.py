@@ -1,6 +1,7 @@
 """End-to-end runs on the point-mass env: learning, the online phase, O2O options, resume, and bad input."""
 
 import csv
+import dataclasses
 import json
 import shutil
 import sys
@@ -302,6 +303,27 @@ def test_nan_stops_the_run_at_its_step(tmp_path):
     with pytest.raises(FloatingPointError, match=r"NaN/inf at step \d+ in run seed0.*last good checkpoint"):
         train(_config(tmp_path, agent="fql", offline_steps=500, online_steps=0, save_interval=500),
               agent_overrides={"lr": 1e30})
+
+
+def test_nan_in_the_warmup_or_an_evaluation_stops_the_run(tmp_path, monkeypatch):
+    """WSRL's warm-up makes no update, so its guard is on the transitions it collects; an evaluation's metrics are
+    guarded too. (No dataset: the online phase alone, all of it warm-up.)"""
+    import jax.numpy as jnp
+    from mjx_o2o.agents import get_agent
+
+    config = _config(tmp_path, agent="fql", offline_steps=0, online_steps=500, wsrl_steps=500, save_interval=500,
+                     eval_interval=500)
+    run = Run(config)
+    monkeypatch.setattr(run.trainer, "evaluate", lambda agent, keys: {
+        "eval/success_rate": np.array([0.5]), "eval/episode_return": np.array([np.nan])})
+    with pytest.raises(FloatingPointError, match=r"eval/episode_return became NaN/inf in the evaluation at step 0 "
+                                                 r"in run seed0"):
+        run.run()
+    monkeypatch.setattr(get_agent("fql"), "act", lambda state, obs, rng, deterministic: jnp.full(
+        (*obs.shape[:-1], 2), jnp.nan))
+    with pytest.raises(FloatingPointError, match=r"the collected actions, observations or rewards became NaN/inf "
+                                                 r"at step 4 in run seed0"):
+        Run(dataclasses.replace(config, exp_dir=str(tmp_path / "exp2"), checkpoint_dir=str(tmp_path / "ckpt2"))).run()
 
 
 def test_invalid_run_settings_name_the_flag(tmp_path):
