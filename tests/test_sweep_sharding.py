@@ -3,6 +3,7 @@ over several devices, or a single run's env axis, or running it as several `jax.
 same results as one device (up to float rounding: each device's matmuls see a smaller batch, so XLA's CPU
 kernels round differently)."""
 
+import contextlib
 import os
 import socket
 import subprocess
@@ -31,10 +32,16 @@ def _run(out_dir: Path, devices: int, cases: str) -> dict[str, dict]:
     return _results(out_dir / "results")
 
 
-def _free_port() -> int:
+@contextlib.contextmanager
+def _reserved_port():
+    """A port the OS picked, held for as long as the block runs: a port released before the coordinator binds it
+    may be taken by another program in between. The held socket is bound with SO_REUSEPORT and never listens, so
+    gRPC's coordinator (which binds with SO_REUSEPORT on Linux) binds the port beside it and gets its connections,
+    while a program without the option cannot take it."""
     with socket.socket() as s:
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEPORT, 1)
         s.bind(("localhost", 0))
-        return s.getsockname()[1]
+        yield s.getsockname()[1]
 
 
 def _assert_same_training(one: dict, other: dict) -> None:
@@ -92,10 +99,11 @@ def test_one_run_sharded_over_envs_equals_single_device(one_device, four_devices
 def test_two_processes_equal_one_process(one_device, tmp_path):
     """2 `jax.distributed` processes on localhost, 2 CPU devices each: the 4 runs spread over both processes'
     devices, and only process 0 writes the run directories."""
-    command = [sys.executable, str(SCRIPT), str(tmp_path), str(tmp_path / "results"), "sweep",
-               f"localhost:{_free_port()}", "2"]
-    processes = [subprocess.Popen(command + [str(i)], env=_env(2)) for i in range(2)]
-    assert [p.wait(timeout=900) for p in processes] == [0, 0]
+    with _reserved_port() as port:
+        command = [sys.executable, str(SCRIPT), str(tmp_path), str(tmp_path / "results"), "sweep",
+                   f"localhost:{port}", "2"]
+        processes = [subprocess.Popen(command + [str(i)], env=_env(2)) for i in range(2)]
+        assert [p.wait(timeout=900) for p in processes] == [0, 0]
     two = _results(tmp_path / "results")["sweep"]
     assert int(two["devices"]) == 4 and int(two["sharded"]) == 4 and str(two["axis"]) == "runs"
     env_dir = tmp_path / "exp" / "sweep" / "pointmass-noisy-singletask-task1-v0"

@@ -6,6 +6,8 @@ Files are looked up, in order, in `$MJX_O2O_DATA` (default `~/.cache/mjx_o2o/dat
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import os
 from pathlib import Path
 
@@ -138,6 +140,17 @@ def stand_in_dataset(env, size: int) -> dict[str, np.ndarray]:
             for k, shape in transition_shapes(env.observation_size, env.action_size).items()}
 
 
+@contextlib.contextmanager
+def _exclusive(lock_path: Path):
+    """Hold an exclusive lock on `lock_path` (flock: released by the OS if the holder dies)."""
+    with open(lock_path, "a") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(lock, fcntl.LOCK_UN)
+
+
 def load_for_env(env_name: str, env, dataset_path: str | Path | None = None, seed: int = 0,
                  generate_if_missing: bool = True, physics: str = "jax",
                  batch_size: int | None = None) -> tuple[dict[str, np.ndarray], Path]:
@@ -155,7 +168,11 @@ def load_for_env(env_name: str, env, dataset_path: str | Path | None = None, see
                 raise DatasetError(f"No {spec.dataset_name}.npz in {data_dir()} or {OGBENCH_DATA_DIR}; run "
                                    f"`mjx-o2o data generate --env {spec.dataset_name}`.")
             backend = "auto" if physics == "jax" else "mjx"  # the run's backend generates too
-            dataset_path = generate_dataset(env_name, data_dir(), seed=seed, backend=backend, physics=physics)[0]
+            data_dir().mkdir(parents=True, exist_ok=True)
+            # runs started together on one machine: one generates, the others wait and then find its files
+            with _exclusive(data_dir() / f".{spec.dataset_name}.lock"):
+                dataset_path = find_dataset(spec.dataset_name) or generate_dataset(
+                    env_name, data_dir(), seed=seed, backend=backend, physics=physics)[0]
     raw = read_npz(dataset_path)
     check_matches_env(raw, env, dataset_path)
     transitions = to_transitions(raw)

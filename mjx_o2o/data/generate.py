@@ -274,16 +274,22 @@ def generate_dataset(env_name: str, out_dir: str | Path, seed: int = 0, num_epis
     statistics = statistics_fn({k: v[:boundary] for k, v in stream.items()}, num_episodes,
                                steps_per_episode) if statistics_fn else None
     stream = {k: v for k, v in stream.items() if "/" not in k}
-    for split, path, arrays in (("train", train_path, {k: v[:boundary] for k, v in stream.items()}),
-                                ("val", val_path, {k: v[boundary:] for k, v in stream.items()})):
+    # Each file appears whole (written aside, then renamed), the training file last: a reader that finds it (the
+    # file a run looks for) finds the validation file and the manifest beside it.
+    written = []
+    for split, path, arrays in (("val", val_path, {k: v[boundary:] for k, v in stream.items()}),
+                                ("train", train_path, {k: v[:boundary] for k, v in stream.items()})):
         started = time.perf_counter()
         tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp.npz")  # atomic, even with parallel writers
         np.savez_compressed(tmp, **arrays)
-        tmp.replace(path)
+        written.append((tmp, path))
         timing[f"{split}_write_s"] = round(time.perf_counter() - started, 2)
     extra = {"workers": workers if backend == "ogbench-cpu" else None, "versions": versions, "timing": timing,
              **({"statistics": statistics} if statistics else {})}
-    manifest_path.write_text(json.dumps({**settings, **extra}, indent=2))
+    manifest_tmp = manifest_path.with_name(f".{manifest_path.name}.{os.getpid()}.tmp")
+    manifest_tmp.write_text(json.dumps({**settings, **extra}, indent=2))
+    for tmp, path in [written[0], (manifest_tmp, manifest_path), written[1]]:
+        tmp.replace(path)
     if backend == "ogbench-cpu":
         shutil.rmtree(parts_dir, ignore_errors=True)
     return train_path, val_path
