@@ -5,13 +5,14 @@ import csv
 import json
 
 import jax
+import jax.numpy as jnp
 import numpy as np
+import orbax.checkpoint as ocp
 import pytest
 from typer.testing import CliRunner
 
 import configs
 from mjx_o2o.agents import get_agent
-from mjx_o2o.checkpoint import Checkpointer
 from mjx_o2o.cli import app
 from mjx_o2o.data.datasets import DatasetError
 from mjx_o2o.evaluate import RESULTS_FILE, evaluate_ogbench, evaluate_run
@@ -35,13 +36,25 @@ def _rows(path):
 
 
 def test_loads_exactly_the_final_checkpointed_parameters(pointmass_run):
+    """The parameters `mjx-o2o eval` loads are the arrays stored on disk at that step, read here by Orbax alone
+    (no template, no Checkpointer): the stored leaves are the run state's non-empty leaves in order."""
     ref = locate_run(pointmass_run.run_dirs[0])
     assert ref.checkpoint_dir == pointmass_run.checkpoint_dir and ref.label == "seed0"
     trainer = build_trainer(ref)
     loaded = load_agent_state(trainer, ref, 500)
-    saved, _ = Checkpointer(ref.checkpoint_dir).restore(trainer.init_states([0]))
-    for a, b in zip(jax.tree.leaves(loaded.params), jax.tree.leaves(saved.agent.params)):
-        np.testing.assert_array_equal(np.asarray(a), np.asarray(b)[0])
+    manager = ocp.CheckpointManager(ref.checkpoint_dir)
+    stored = manager.restore(500, args=ocp.args.Composite(state=ocp.args.StandardRestore()))["state"]
+    manager.close()
+    shapes = jax.tree_util.tree_flatten_with_path(jax.eval_shape(trainer.init_states, np.zeros(1, np.int32)))[0]
+    on_disk = {jax.tree_util.keystr(path): array for (path, _), array in
+               zip([leaf for leaf in shapes if leaf[1].size > 0], stored)}
+    params = jax.tree_util.tree_flatten_with_path(loaded.params)[0]
+    assert params
+    for path, value in params:
+        stored_value = on_disk[".agent.params" + jax.tree_util.keystr(path)]
+        np.testing.assert_array_equal(np.asarray(value), np.asarray(stored_value)[0])
+    initial = jax.tree.leaves(trainer.init_states([0]).agent.params)
+    assert not all(np.allclose(a, np.asarray(b)[0]) for a, b in zip(jax.tree.leaves(loaded.params), initial))
 
 
 def test_mjx_eval_reproduces_the_runs_final_eval_and_appends_rows(pointmass_run):
@@ -106,9 +119,25 @@ def test_ogbench_workers_roll_cube_episodes_with_a_fresh_policy():
     stats = evaluate_ogbench("cube-single-play-singletask-task1-v0", "fql", state, observation_size=28,
                              episodes=3, workers=2, seed=0, deterministic=False, max_steps=5)
     assert stats["episodes"] == 3
-    assert 0.0 <= stats["success_rate"] <= 1.0
-    assert stats["episode_length"] == 5.0
-    assert np.isfinite(stats["episode_return"]) and -5.0 <= stats["episode_return"] <= 0.0
+    # the same three episodes rolled here, in one process: episode i resets with the seed drawn from (seed, i) and
+    # samples step t's action with fold_in(fold_in(PRNGKey(seed), i), t)
+    import ogbench
+
+    env = ogbench.make_env_and_datasets("cube-single-play-singletask-task1-v0", env_only=True)
+    act = jax.jit(lambda obs, key: agent.act(state, obs[None], key, False)[0])
+    returns, successes, lengths = [], [], []
+    for episode in range(3):
+        obs, _ = env.reset(seed=int(np.random.SeedSequence([0, episode]).generate_state(1)[0]))
+        key, total, t, done = jax.random.fold_in(jax.random.PRNGKey(0), episode), 0.0, 0, False
+        while not done:
+            action = np.clip(np.asarray(act(jnp.asarray(obs, jnp.float32), jax.random.fold_in(key, t))), -1, 1)
+            obs, reward, terminated, truncated, info = env.step(action)
+            total, t = total + float(reward), t + 1
+            done = terminated or truncated or t == 5
+        returns.append(total), successes.append(float(info["success"])), lengths.append(t)
+    assert stats["success_rate"] == pytest.approx(np.mean(successes))
+    assert stats["episode_return"] == pytest.approx(np.mean(returns))
+    assert stats["episode_length"] == pytest.approx(np.mean(lengths))
 
 
 def test_transfer_result_pairs_each_seeds_newest_ogbench_row_with_its_mjx_eval(tmp_path, run_benchmark):
