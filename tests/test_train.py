@@ -66,6 +66,24 @@ def test_fql_solves_the_cheap_env_offline_and_online_holds(fql_run):
     assert online >= offline - 0.2  # 32 episodes: a real collapse, not noise, fails this
 
 
+def test_online_fine_tuning_improves_on_a_short_offline_phase(tmp_path):
+    """From an offline phase cut short (500 updates: about 10 % success), the online phase (1,000 env steps of 4
+    envs, 4 updates a step, the offline data kept in the buffer) raises the mean of two seeds, run as one program,
+    by 0.25 in success and 15 in return, and every seed's return. An online phase that learnt nothing would leave
+    both at the offline values up to evaluation noise: 32 episodes give a two-seed mean success a standard deviation
+    of about 0.05 at these rates, so 0.25 is five of them. Measured on the seed pairs (0, 1), (2, 3), (4, 5) and
+    (6, 7): gains of 0.39 to 0.55 in success and 27 to 35 in return."""
+    outputs = train(_config(tmp_path, agent="sacbc", seeds=(0, 1), offline_steps=500, online_steps=1000,
+                            eval_interval=1000, save_interval=1000, eval_episodes=32, utd=4, offline_data=-1))
+    runs = [_eval_rows(d) for d in outputs.run_dirs]
+    assert [[(int(r["step"]), r["phase"]) for r in rows] for rows in runs] == [
+        [(0, "offline"), (500, "offline"), (1500, "online")]] * 2
+    metric = lambda index, name: np.array([float(rows[index][f"eval/{name}"]) for rows in runs])
+    assert metric(2, "success_rate").mean() - metric(1, "success_rate").mean() >= 0.25
+    assert metric(2, "episode_return").mean() - metric(1, "episode_return").mean() >= 15
+    assert np.all(metric(2, "episode_return") > metric(1, "episode_return"))
+
+
 def test_outputs_written(fql_run):
     run, outputs = fql_run
     run_dir = outputs.run_dirs[0]
