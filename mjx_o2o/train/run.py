@@ -196,7 +196,7 @@ class Run:
             raise CheckpointError(f"No checkpoint in {self.checkpoint_dir}; start without --resume.")
         try:
             meta = checkpoint_meta(self.checkpoint_dir, steps[-1])
-        except Exception:  # noqa: BLE001 - orbax raises many types for a damaged record
+        except Exception:  # orbax raises many types for a damaged record
             return
         self._check_resumable(meta)
 
