@@ -1,6 +1,7 @@
 """End-to-end runs on the point-mass env: learning, the online phase, O2O options, resume, and bad input."""
 
 import csv
+import dataclasses
 import json
 import shutil
 import sys
@@ -63,6 +64,24 @@ def test_fql_solves_the_cheap_env_offline_and_online_holds(fql_run):
     assert float(rows[0]["eval/success_rate"]) < 0.4
     assert offline >= 0.6
     assert online >= offline - 0.2  # 32 episodes: a real collapse, not noise, fails this
+
+
+def test_online_fine_tuning_improves_on_a_short_offline_phase(tmp_path):
+    """From an offline phase cut short (500 updates: about 10 % success), the online phase (1,000 env steps of 4
+    envs, 4 updates a step, the offline data kept in the buffer) raises the mean of two seeds, run as one program,
+    by 0.25 in success and 15 in return, and every seed's return. An online phase that learnt nothing would leave
+    both at the offline values up to evaluation noise: 32 episodes give a two-seed mean success a standard deviation
+    of about 0.05 at these rates, so 0.25 is five of them. Measured on the seed pairs (0, 1), (2, 3), (4, 5) and
+    (6, 7): gains of 0.39 to 0.55 in success and 27 to 35 in return."""
+    outputs = train(_config(tmp_path, agent="sacbc", seeds=(0, 1), offline_steps=500, online_steps=1000,
+                            eval_interval=1000, save_interval=1000, eval_episodes=32, utd=4, offline_data=-1))
+    runs = [_eval_rows(d) for d in outputs.run_dirs]
+    assert [[(int(r["step"]), r["phase"]) for r in rows] for rows in runs] == [
+        [(0, "offline"), (500, "offline"), (1500, "online")]] * 2
+    metric = lambda index, name: np.array([float(rows[index][f"eval/{name}"]) for rows in runs])
+    assert metric(2, "success_rate").mean() - metric(1, "success_rate").mean() >= 0.25
+    assert metric(2, "episode_return").mean() - metric(1, "episode_return").mean() >= 15
+    assert np.all(metric(2, "episode_return") > metric(1, "episode_return"))
 
 
 def test_outputs_written(fql_run):
@@ -304,6 +323,27 @@ def test_nan_stops_the_run_at_its_step(tmp_path):
     with pytest.raises(FloatingPointError, match=r"NaN/inf at step \d+ in run seed0.*last good checkpoint"):
         train(_config(tmp_path, agent="fql", offline_steps=500, online_steps=0, save_interval=500),
               agent_overrides={"lr": 1e30})
+
+
+def test_nan_in_the_warmup_or_an_evaluation_stops_the_run(tmp_path, monkeypatch):
+    """WSRL's warm-up makes no update, so its guard is on the transitions it collects; an evaluation's metrics are
+    guarded too. (No dataset: the online phase alone, all of it warm-up.)"""
+    import jax.numpy as jnp
+    from mjx_o2o.agents import get_agent
+
+    config = _config(tmp_path, agent="fql", offline_steps=0, online_steps=500, wsrl_steps=500, save_interval=500,
+                     eval_interval=500)
+    run = Run(config)
+    monkeypatch.setattr(run.trainer, "evaluate", lambda agent, keys: {
+        "eval/success_rate": np.array([0.5]), "eval/episode_return": np.array([np.nan])})
+    with pytest.raises(FloatingPointError, match=r"eval/episode_return became NaN/inf in the evaluation at step 0 "
+                                                 r"in run seed0"):
+        run.run()
+    monkeypatch.setattr(get_agent("fql"), "act", lambda state, obs, rng, deterministic: jnp.full(
+        (*obs.shape[:-1], 2), jnp.nan))
+    with pytest.raises(FloatingPointError, match=r"the collected actions, observations or rewards became NaN/inf "
+                                                 r"at step 4 in run seed0"):
+        Run(dataclasses.replace(config, exp_dir=str(tmp_path / "exp2"), checkpoint_dir=str(tmp_path / "ckpt2"))).run()
 
 
 def test_invalid_run_settings_name_the_flag(tmp_path):

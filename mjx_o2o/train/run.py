@@ -20,8 +20,8 @@ import envs
 from mjx_o2o import __version__, distributed
 from mjx_o2o.agents import get_agent
 from mjx_o2o.checkpoint import Checkpointer, CheckpointError, StorageError, last_complete
-from mjx_o2o.data.datasets import load_for_env, stand_in_dataset
-from mjx_o2o.logging import read_rows, write_json
+from mjx_o2o.data.datasets import check_can_generate, load_for_env, stand_in_dataset
+from mjx_o2o.logging import check_writable, read_rows, write_json
 from mjx_o2o.train.config import RunConfig
 from mjx_o2o.train.progress import Progress, RunReport, run_rows
 from mjx_o2o.train.run_dirs import (EvalError, RunRef, build_trainer, checkpoint_meta, checkpoint_steps, eval_key,
@@ -31,6 +31,8 @@ from mjx_o2o.train.trainer import RunState, Trainer
 # Not settings of the run: how this session drives it, and the name that picks its directory (a run started
 # without --run-name, or renamed fql-2 because fql existed, resumes with --run-name <its directory name>).
 RESUME_IGNORED = ("resume", "progress", "time_limit_s", "run_name", "online_from")
+# Run settings whose default depends on the agent and the dataset's size (RunConfig.for_agent).
+FILLED_WITH_THE_DATASET = ("eval_deterministic", "start_training")
 # What an online phase started from another run's offline phase (--online-from) must share with that run: the
 # rest (online steps, envs, O2O options, evaluation) is the new run's own.
 OFFLINE_PHASE_SETTINGS = ("env_name", "agent", "offline_steps", "log_interval", "scan_unroll")
@@ -103,10 +105,17 @@ class Run:
             self.config.for_agent(self.agent_config, self.config.offline_data)
         self._plan_runs(sweep or {})
         self._choose_dirs()  # before the dataset: a wrong --resume name is rejected before a long load or generation
+        check_writable(self._exp_root, "give --exp-dir a directory you can write in")
+        check_writable(self._checkpoint_root, "give --checkpoint-dir a directory you can write in")
+        if self.reads_offline_data:
+            check_can_generate(self.env_name, self.config.dataset_path)
         self.env = make_env(self.config, len(self.run_seeds))
+        if config.resume:
+            self._check_resumable_before_load()
         if self.reads_offline_data:
             dataset, self.dataset_path = load_for_env(self.env_name, self.env, self.config.dataset_path,
-                                                      physics=self.config.physics)
+                                                      physics=self.config.physics,
+                                                      batch_size=self.agent_config.batch_size)
             self.dataset_transitions = len(dataset["observations"])
         else:  # an online phase alone, without offline data: no dataset to find, load or generate
             dataset, self.dataset_path, self.dataset_transitions = stand_in_dataset(self.env, 1), None, 0
@@ -196,6 +205,7 @@ class Run:
                 "run_name": self.name, "runs": self.labels,
                 "dataset_path": self.dataset_path and str(self.dataset_path),  # None: the run read no dataset
                 "dataset_transitions": self.dataset_transitions, "version": __version__, "jax": jax.__version__,
+                "observation_size": self.env.observation_size, "action_size": self.env.action_size,
                 "device": str(jax.devices()[0].device_kind), "host": platform.node()}
 
     def _differing_settings(self, flags: dict, compared) -> list[str]:
@@ -210,12 +220,32 @@ class Run:
                         _jsonable(now[k]) != _jsonable(saved.get(k)))
         if flags.get("runs") != self.labels:
             differ.append("seeds/sweep")
+        # the env's widths shape every network and buffer (recorded since checkpoints named them)
+        for size in ("observation_size", "action_size"):
+            if flags.get(size, getattr(self.env, size)) != getattr(self.env, size):
+                differ.append(size)
         return differ
 
-    def _check_resumable(self, meta: dict) -> None:
-        differ = self._differing_settings(meta["flags"], lambda k: k not in RESUME_IGNORED)
+    def _check_resumable_before_load(self) -> None:
+        """--resume: the latest checkpoint's settings are this run's, checked on its recorded flags before the
+        dataset loads (a network size that differs would otherwise surface as a failed restore, after the load). A
+        checkpoint whose record cannot be read is left to the restore, which names the damage."""
+        checkpoint_dir = self._checkpoint_root / self.config.name
+        steps = checkpoint_steps(checkpoint_dir) if checkpoint_dir.is_dir() else []
+        if not steps:
+            raise CheckpointError(f"No checkpoint in {checkpoint_dir}; start without --resume.")
+        try:
+            meta = checkpoint_meta(checkpoint_dir, steps[-1])
+        except Exception:  # orbax raises many types for a damaged record
+            return
+        # the settings left to the agent's default are filled in with the dataset (RunConfig.for_agent)
+        unfilled = {k for k in FILLED_WITH_THE_DATASET if getattr(self.config, k) is None}
+        self._check_resumable(meta, checkpoint_dir, lambda k: k not in RESUME_IGNORED and k not in unfilled)
+
+    def _check_resumable(self, meta: dict, checkpoint_dir: Path, compared=lambda k: k not in RESUME_IGNORED) -> None:
+        differ = self._differing_settings(meta["flags"], compared)
         if differ:
-            raise CheckpointError(f"--resume: the checkpoint in {self.checkpoint_dir} was made with other values of "
+            raise CheckpointError(f"--resume: the checkpoint in {checkpoint_dir} was made with other values of "
                                   f"{differ}; resume with the original flags or start a new run.")
 
     def _check_offline_source(self, checkpoint_dir: Path) -> None:
@@ -309,7 +339,7 @@ class Run:
         bridged, timing = False, Timing()
         if cfg.resume:
             states, meta = self._checkpointer.restore(states)
-            self._check_resumable(meta)
+            self._check_resumable(meta, self.checkpoint_dir)
             bridged = meta["bridged"]
             timing = Timing(**meta.get("timing", {}))  # the wall clock of the whole run, over all its sessions
         timing.sessions += 1
@@ -345,7 +375,7 @@ class Run:
         elapsed = self._clock.last_chunk_s = time.perf_counter() - t
         self._clock.add("offline_s" if phase == "offline" else "online_s", elapsed)
         step = sum(_steps(states))
-        self._check_finite(metrics, step - self.config.log_interval)
+        self._check_finite(metrics, step - self.config.log_interval, 1 if phase == "offline" else self.config.num_envs)
         self._progress(step, self._chunk_report(metrics, phase, self.config.log_interval / elapsed))
         return states
 
@@ -383,6 +413,10 @@ class Run:
         # the keys as host values, which jit may place on any mesh
         keys = np.asarray(jax.vmap(lambda seed: eval_key(seed, offline + online))(np.asarray(self.run_seeds)))
         results = distributed.to_host(self.trainer.evaluate(states.agent, keys))
+        for name, values in results.items():
+            bad = ~np.isfinite(values)
+            if bad.any():
+                self._stop_nonfinite(name, f"in the evaluation at step {offline + online}", np.argwhere(bad)[0][0])
         self._clock.last_eval_s = time.perf_counter() - t
         self._clock.add("eval_s", self._clock.last_eval_s)
         metrics = {"phase": phase, "offline_step": offline, "online_step": online,
@@ -444,15 +478,24 @@ class Run:
                                                 for i, count in zip(runs, counts)]
         return report
 
-    def _check_finite(self, metrics: dict, first_step: int) -> None:
-        for name, values in metrics.items():
-            bad = ~np.isfinite(values)
-            if bad.any():
-                run, offset = np.argwhere(bad)[0][:2]
-                raise FloatingPointError(
-                    f"{name} became NaN/inf at step {first_step + int(offset) + 1} in run {self.labels[run]}; "
-                    f"the last good checkpoint is step {self._checkpointer.latest_step()} in {self.checkpoint_dir}. "
-                    "Lower the learning rate or alpha, or check the dataset.")
+    def _check_finite(self, metrics: dict, first_step: int, steps_per_row: int) -> None:
+        """A chunk's losses, and the actions, observations and rewards it collected online (`online/finite`,
+        popped), must be finite; each metric has a row per update (offline) or per step of all envs (online)."""
+        finite = metrics.pop("online/finite", None)
+        bad = {name: ~np.isfinite(values) for name, values in metrics.items()}
+        if finite is not None:
+            bad["the collected actions, observations or rewards"] = ~finite
+        for name, where in bad.items():
+            if where.any():
+                run, row = np.argwhere(where)[0][:2]
+                self._stop_nonfinite(name, f"at step {first_step + (int(row) + 1) * steps_per_row}", run)
+
+    def _stop_nonfinite(self, name: str, when: str, run: int) -> None:
+        """Stop the run naming what became NaN/inf, when, in which run, and the checkpoint to go back to."""
+        raise FloatingPointError(
+            f"{name} became NaN/inf {when} in run {self.labels[int(run)]}; the last good checkpoint is step "
+            f"{self._checkpointer.latest_step()} in {self.checkpoint_dir}. Lower the learning rate or alpha, or "
+            "check the dataset.")
 
 
 def _steps(states: RunState) -> tuple[int, int]:
