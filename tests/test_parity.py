@@ -97,7 +97,7 @@ def test_start_training_refuses_updates_that_would_sample_fewer_rows_than_a_batc
     assert dataclasses.replace(naive, offline_ratio=0.5).for_agent(agent_config, 0).start_training == 32
     with pytest.raises(ValueError, match="would end before its first update"):
         dataclasses.replace(naive, online_steps=500, start_training=600).for_agent(agent_config, 0)
-    with pytest.raises(ValueError, match="--start-training must be a count >= 0"):
+    with pytest.raises(ValueError, match=r"--start-training \(-1\) must be a count >= 0"):
         dataclasses.replace(naive, start_training=-1).validate()
     with pytest.raises(ValueError, match="--start-training 8"):  # refused by the run before its dataset loads
         Run(_run_config(tmp_path, agent="fql", start_training=8))

@@ -104,7 +104,10 @@ class RunConfig:
             (self.eval_interval > 0, f"--eval-interval ({self.eval_interval}) must be positive"),
             (self.save_interval > 0, f"--save-interval ({self.save_interval}) must be positive"),
             (self.eval_episodes > 0, f"--eval-episodes ({self.eval_episodes}) must be positive"),
-            (self.buffer_capacity > 0, f"--replay-buffer-capacity ({self.buffer_capacity}) must be positive"),
+            (self.buffer_capacity is None or self.buffer_capacity > 0,
+             f"--replay-buffer-capacity ({self.buffer_capacity}) must be positive"),
+            (self.start_training is None or self.start_training >= 0,
+             f"--start-training ({self.start_training}) must be a count >= 0"),
             (0.0 <= self.offline_ratio < 1.0, f"--offline-ratio ({self.offline_ratio:g}) must lie in [0, 1)"),
         ]
         problems = [message for ok, message in counts if not ok]
@@ -136,8 +139,6 @@ class RunConfig:
              f"--eval-success must be one of {', '.join(SUCCESS_MODES)}, not {self.eval_success!r}"),
             (self.online_from is None or self.online_steps > 0,
              "--online-from starts the online phase from another run's offline one: give --online-steps > 0"),
-            (self.start_training is None or self.start_training >= 0, "--start-training must be a count >= 0"),
-            (self.buffer_capacity is None or self.buffer_capacity >= 1, "--replay-buffer-capacity must be positive"),
         ]
         problems = [message for ok, message in checks if not ok]
         if problems:
