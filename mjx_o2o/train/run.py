@@ -104,6 +104,8 @@ class Run:
         if self.config.offline_data >= 0:  # refused before the dataset loads: retaining fewer rows never helps
             self.config.for_agent(self.agent_config, self.config.offline_data)
         self._plan_runs(sweep or {})
+        self.writes_files = distributed.is_main()  # one process writes the run's files; all save checkpoints
+        self._lock = None  # this session's hold on the run's checkpoint dir (`_hold`)
         self._choose_dirs()  # before the dataset: a wrong --resume name is rejected before a long load or generation
         check_writable(self._exp_root, "give --exp-dir a directory you can write in")
         check_writable(self._checkpoint_root, "give --checkpoint-dir a directory you can write in")
@@ -123,7 +125,6 @@ class Run:
         self.config = self.trainer.config  # with the agent's defaults (evaluation mode, --start-training) filled in
         if config.online_from and not config.resume:
             self._check_offline_source(Path(config.online_from))
-        self.writes_files = distributed.is_main()  # one process writes the run's files; all save checkpoints
         self._claim_dirs()  # after the dataset: a failed load leaves no empty dirs
 
     @property
@@ -170,24 +171,30 @@ class Run:
         write into the same files. A new run takes the first free name by creating its checkpoint dir (an atomic
         step that only one of them wins; the other takes the next name), and the session holds that dir's lock, so a
         `--resume` of a run still going (or a second `--resume` of one) is refused."""
-        index, self._lock = 1, None
+        index = 1
         if self.writes_files:
             index = self._create_free_checkpoint_dir() if not self.config.resume else 1
             checkpoint_dir = self._checkpoint_root / self._numbered(index)
             checkpoint_dir.mkdir(parents=True, exist_ok=True)  # a resumed run may have logs and no checkpoint yet
-            self._lock = FileLock(checkpoint_dir / LOCK_FILE, timeout=0, thread_local=False)
-            try:
-                self._lock.acquire()
-            except LockTimeout:
-                raise CheckpointError(f"--resume: run {self.config.name!r} is in use by another process (it holds "
-                                      f"{self._lock.lock_file}); wait for it to end, or start a new run without "
-                                      "--resume.") from None
+            self._hold(checkpoint_dir)
         name = self._numbered(distributed.from_main(index))  # process 0's view of the directories names it everywhere
         self.name = name
         self.run_dirs = [self._exp_root / f"{name}_{label}" for label in self.labels]
         self.checkpoint_dir = self._checkpoint_root / name
         for d in self.run_dirs if self.writes_files else ():
             d.mkdir(parents=True, exist_ok=True)
+
+    def _hold(self, checkpoint_dir: Path) -> None:
+        """This session's lock on the run's checkpoint dir (once), refused while another process holds it."""
+        if self._lock is not None:
+            return
+        self._lock = FileLock(checkpoint_dir / LOCK_FILE, timeout=0, thread_local=False)
+        try:
+            self._lock.acquire()
+        except LockTimeout:
+            lock_file, self._lock = self._lock.lock_file, None
+            raise CheckpointError(f"--resume: run {self.config.name!r} is in use by another process (it holds "
+                                  f"{lock_file}); wait for it to end, or start a new run without --resume.") from None
 
     def _create_free_checkpoint_dir(self) -> int:
         index = 1
@@ -231,6 +238,8 @@ class Run:
         dataset loads (a network size that differs would otherwise surface as a failed restore, after the load). A
         checkpoint whose record cannot be read is left to the restore, which names the damage."""
         checkpoint_dir = self._checkpoint_root / self.config.name
+        if (checkpoint_dir / LOCK_FILE).exists() and self.writes_files:
+            self._hold(checkpoint_dir)  # a run still going is named as such, not as one without a checkpoint
         steps = checkpoint_steps(checkpoint_dir) if checkpoint_dir.is_dir() else []
         if not steps:
             raise CheckpointError(f"No checkpoint in {checkpoint_dir}; start without --resume.")
