@@ -81,7 +81,7 @@ def test_warp_physics_trains_online_and_evaluates():
 
     config = RunConfig.from_flags(preset="test", env_name="cube-single", agent="fql", num_envs=2, eval_episodes=2,
                                   physics="warp", log_interval=4, offline_steps=0, online_steps=4, eval_interval=4,
-                                  save_interval=4)
+                                  save_interval=4, offline_data=-1)  # retained rows fill a batch: updates from the start
     env = make_env(config, num_runs=1)
     assert env.impl == "warp" and env.warp_sizes["naconmax"] == 2 * 48
     rng = np.random.default_rng(0)
@@ -94,7 +94,7 @@ def test_warp_physics_trains_online_and_evaluates():
     trainer = Trainer(config, get_agent("fql"), configs.agent_config("fql", "cube-single", "test"), env, dataset)
     states = trainer.init_states([0])
     states, metrics = trainer.online_chunk(states, trainer.offline_buffer)
-    assert int(states.online_step[0]) == 4 and int(states.buffer.size[0]) == 4
+    assert int(states.online_step[0]) == 4 and int(states.buffer.size[0]) == 4  # the bridge seeds retained rows
     assert np.isfinite(np.asarray(metrics["critic/loss"])).all()
     result = trainer.evaluate(states.agent, jax.random.split(jax.random.PRNGKey(1), 1))
     assert float(result["eval/episode_length"][0]) == env.episode_length

@@ -327,11 +327,11 @@ def test_nan_stops_the_run_at_its_step(tmp_path):
 
 def test_nan_in_the_warmup_or_an_evaluation_stops_the_run(tmp_path, monkeypatch):
     """WSRL's warm-up makes no update, so its guard is on the transitions it collects; an evaluation's metrics are
-    guarded too. (No dataset: the online phase alone, all of it warm-up.)"""
+    guarded too. (No dataset: the online phase alone, its first half warm-up.)"""
     import jax.numpy as jnp
     from mjx_o2o.agents import get_agent
 
-    config = _config(tmp_path, agent="fql", offline_steps=0, online_steps=500, wsrl_steps=500, save_interval=500,
+    config = _config(tmp_path, agent="fql", offline_steps=0, online_steps=1000, wsrl_steps=500, save_interval=500,
                      eval_interval=500)
     run = Run(config)
     monkeypatch.setattr(run.trainer, "evaluate", lambda agent, keys: {
