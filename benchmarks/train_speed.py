@@ -145,11 +145,13 @@ def bench_offline_loop(num_runs: int, steps: int, dataset_size: int) -> dict:
 def online_trainer(env_name: str, num_envs: int, iterations: int, physics: str = "jax") -> Trainer:
     """A Trainer whose online chunk is `iterations` vectorised env steps (with `utd` updates per transition) on
     MJX's `physics` backend; pointmass learns from its own collected data, other envs from random transitions of
-    their shapes."""
+    their shapes. The dataset is retained in the online buffer and updates start at once, so every timed step
+    pays for its updates, as in the bulk of a 100K-step online phase."""
     run_config = RunConfig.from_flags(env_name=env_name, agent="fql", num_envs=num_envs,
                                       log_interval=num_envs * iterations, offline_steps=0,
                                       online_steps=num_envs * iterations, eval_interval=num_envs * iterations,
-                                      save_interval=num_envs * iterations, buffer_capacity=1_000_000, physics=physics)
+                                      save_interval=num_envs * iterations, buffer_capacity=1_000_000, physics=physics,
+                                      offline_data=-1, start_training=0)
     env = make_env(run_config, num_runs=1)
     if env_name == "pointmass":
         from envs.pointmass import collect_dataset
