@@ -81,7 +81,7 @@ def test_warp_physics_trains_online_and_evaluates():
 
     config = RunConfig.from_flags(preset="test", env_name="cube-single", agent="fql", num_envs=2, eval_episodes=2,
                                   physics="warp", log_interval=4, offline_steps=0, online_steps=4, eval_interval=4,
-                                  save_interval=4, offline_data=-1)  # retained rows fill a batch: updates from the start
+                                  save_interval=4, offline_data=-1)  # retained rows fill a batch: updates at once
     env = make_env(config, num_runs=1)
     assert env.impl == "warp" and env.warp_sizes["naconmax"] == 2 * 48
     rng = np.random.default_rng(0)
